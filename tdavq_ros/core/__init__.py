@@ -1,0 +1,21 @@
+"""The TD-AVQ learning core: plain numpy, no ROS, no simulator."""
+
+from .checkpoint import CheckpointError, load, save
+from .config import CHOICES, FAITHFUL, LearnerConfig
+from .learner import GridLearner, TDAVQ, TDLearner, merge_candidates
+from .quantizer import Codebook, UniformGrid
+
+__all__ = [
+    "CHOICES",
+    "FAITHFUL",
+    "CheckpointError",
+    "Codebook",
+    "GridLearner",
+    "LearnerConfig",
+    "TDAVQ",
+    "TDLearner",
+    "UniformGrid",
+    "load",
+    "merge_candidates",
+    "save",
+]

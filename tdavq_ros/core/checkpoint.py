@@ -1,0 +1,150 @@
+"""Save and load a whole learner as ``.npz`` (no pickle), written atomically.
+
+Layout (format 1): ``format_version`` (int), ``kind`` ("tdavq" | "grid"), ``config`` (JSON of
+LearnerConfig), ``state`` (JSON: counters, the open trial's c_t/u_t/acc_reward, the RNG state,
+the grid's box for a grid learner), ``codewords`` (scaled units, tdavq only), ``q``, ``zeta``,
+``visits``. Writing goes to a temporary file in the same folder, is fsynced, then renamed over the
+target, so a crash leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import LearnerConfig
+from .learner import GridLearner, TDAVQ, TDLearner
+
+FORMAT_VERSION = 1
+_COUNTERS = ("trial", "total_steps", "trial_steps", "td_updates", "appends", "merges")
+_OPEN = ("c_t", "u_t", "acc_reward", "in_trial", "epsilon")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded; the message names the file and the problem."""
+
+
+def save(learner: TDLearner, path: str | os.PathLike[str]) -> Path:
+    """Write the learner to ``path`` (``.npz`` appended if missing); returns the final path."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state: dict[str, Any] = {k: getattr(learner, k) for k in _COUNTERS + _OPEN}
+    state["rng"] = learner.rng.bit_generator.state
+    m = learner.n_cells
+    arrays: dict[str, np.ndarray] = {
+        "format_version": np.array(FORMAT_VERSION),
+        "kind": np.array(learner.kind),
+        "config": np.array(json.dumps(learner.config.to_dict())),
+        "q": learner.q.copy(),
+        "zeta": learner.eligibility,
+        "visits": learner.visits,
+    }
+    if isinstance(learner, TDAVQ):
+        arrays["codewords"] = learner.codebook.codewords.copy()
+    elif isinstance(learner, GridLearner):
+        state["grid"] = [v.tolist() for v in learner.grid_spec]
+    arrays["state"] = np.array(json.dumps(state, default=_json_default))
+    assert arrays["q"].shape[0] == m
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load(path: str | os.PathLike[str], expect: LearnerConfig | None = None) -> TDLearner:
+    """Read a checkpoint; with ``expect`` the state dimension and action count must match."""
+    path = Path(path)
+
+    def fail(problem: str) -> CheckpointError:
+        return CheckpointError(f"checkpoint {path}: {problem}")
+
+    if not path.is_file():
+        raise fail("no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
+        raise fail(f"not a readable .npz file (truncated or corrupt?): {e}") from None
+    for key in ("format_version", "kind", "config", "state", "q", "zeta", "visits"):
+        if key not in data:
+            raise fail(f"missing entry {key!r} (not a tdavq checkpoint?)")
+    version = int(data["format_version"])
+    if version != FORMAT_VERSION:
+        raise fail(f"format version {version}, this build reads version {FORMAT_VERSION}")
+    try:
+        config = LearnerConfig.from_dict(json.loads(str(data["config"])))
+        state = json.loads(str(data["state"]))
+    except (ValueError, TypeError) as e:
+        raise fail(f"bad configuration: {e}") from None
+    if expect is not None:
+        for name in ("dim", "n_actions"):
+            if getattr(expect, name) != getattr(config, name):
+                raise fail(
+                    f"{name} is {getattr(config, name)} but {getattr(expect, name)} is expected"
+                )
+    kind = str(data["kind"])
+    q, zeta, visits = data["q"], data["zeta"], data["visits"]
+    try:
+        if kind == "tdavq":
+            learner: TDLearner = TDAVQ(config)
+            cw = data.get("codewords")
+            if cw is None or cw.ndim != 2 or cw.shape[1] != config.dim:
+                raise fail(f"codewords must have shape (m, {config.dim})")
+            if len(cw) != len(q):
+                raise fail(f"{len(cw)} codewords but {len(q)} rows of q")
+            learner._load_cells(cw, q)
+        elif kind == "grid":
+            low, high, cell = state["grid"]
+            learner = GridLearner(config, low, high, cell)
+        else:
+            raise fail(f"unknown learner kind {kind!r}")
+    except (KeyError, ValueError) as e:
+        if isinstance(e, CheckpointError):
+            raise
+        raise fail(f"inconsistent contents: {e}") from None
+    m = learner.n_cells
+    shape = (m, config.n_actions)
+    if q.shape != shape or zeta.shape != shape or visits.shape != (m,):
+        raise fail(f"q/zeta/visits shapes {q.shape}/{zeta.shape}/{visits.shape}, expected {shape}")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(zeta))):
+        raise fail("q or zeta holds NaN or inf")
+    learner._q[:m], learner._z[:m], learner._visits[:m] = q, zeta, visits
+    learner._zs = 1.0
+    try:
+        for k in _COUNTERS:
+            setattr(learner, k, int(state[k]))
+        learner.c_t, learner.u_t = int(state["c_t"]), int(state["u_t"])
+        learner.acc_reward = float(state["acc_reward"])
+        learner.in_trial = bool(state["in_trial"])
+        learner.epsilon = float(state["epsilon"])
+        learner.rng.bit_generator.state = state["rng"]
+    except (KeyError, TypeError, ValueError) as e:
+        raise fail(f"bad state entry: {e}") from None
+    if not -1 <= learner.c_t < max(m, 1) or not -1 <= learner.u_t < config.n_actions:
+        raise fail(f"open-trial cell {learner.c_t} / action {learner.u_t} out of range")
+    return learner
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"cannot store {type(o).__name__} in a checkpoint")

@@ -1,0 +1,474 @@
+"""TD-AVQ exactly as the paper's Fig. 3, driven one step at a time.
+
+Read beside Fig. 3. A trial is::
+
+    u = agent.start_trial(x0)                  # "Initialize x_t, u_t"
+    while not done:
+        g, x1, terminal, bumped = world(u)     # "execute action u_t, observe g and x_{t+1}"
+        u = agent.step(g, x1, terminal=terminal, bumped=bumped)
+    agent.end_trial()                          # after a terminal step or at the step limit
+    agent.merge()                              # between trials (Fig. 3, second box)
+
+The same object serves a headless loop and the ROS planner (one ``step`` per control tick).
+
+Implementation notes that change nothing in the algorithm:
+- The trace ``zeta`` is stored as ``_z * _zs``: the decay "zeta := gamma*lambda*zeta for all c, u"
+  is one multiplication of the scalar ``_zs``; ``Q += alpha*tau*zeta`` still touches every pair.
+- u_{t+1} is drawn only when it is used (Fig. 3 draws it every step, then discards it when the
+  action is held); the distribution of every used action is the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import LearnerConfig
+from .quantizer import Codebook, UniformGrid, pairwise_dist2
+
+_RENORM = 1e-100  # rescale the stored traces when their common factor falls below this
+
+
+class TDLearner:
+    """The TD(lambda) machinery of Fig. 3 over some quantizer (codebook or grid)."""
+
+    kind = "base"
+
+    def __init__(self, config: LearnerConfig, seed: int | None = None) -> None:
+        self.config = config
+        self.rng = np.random.default_rng(seed)
+        self._inv_scale = 1.0 / np.asarray(config.scale, dtype=float)
+        self._inv_list = self._inv_scale.tolist()
+        self._gl = config.gamma * config.lam
+        cap = max(self._n_cells(), 1)
+        self._q = np.full((cap, config.n_actions), config.q_init)
+        self._z = np.zeros((cap, config.n_actions))
+        self._zs = 1.0
+        self._visits = np.zeros(cap, dtype=np.int64)
+        self._tmp = np.zeros((cap, config.n_actions))
+        # per-trial state of Fig. 3
+        self.c_t = -1  # current codeword (cell) index
+        self.u_t = -1  # current action
+        self.acc_reward = 0.0
+        self.in_trial = False
+        # counters
+        self.trial = 0  # trials completed
+        self.total_steps = 0
+        self.trial_steps = 0
+        self.td_updates = 0
+        self.appends = 0
+        self.merges = 0
+        self.epsilon = config.epsilon(0)
+
+    # -- quantizer hooks (overridden) ----------------------------------------------------------
+    def _n_cells(self) -> int:
+        raise NotImplementedError
+
+    def _quantize(self, xs: list[float], hint: int) -> int:
+        raise NotImplementedError
+
+    def _try_append(self, xs: list[float]) -> int:
+        """Fig. 3's append test inside one cell; returns the new index or -1."""
+        return -1
+
+    def _on_first_state(self, xs: list[float]) -> None:
+        """Called by the first start_trial (TD-AVQ puts c_1 at the initial state)."""
+
+    # -- public API ----------------------------------------------------------------------------
+    @property
+    def n_cells(self) -> int:
+        return self._n_cells()
+
+    @property
+    def q(self) -> np.ndarray:
+        """Action values Q(c, u), shape (cells, actions), read-only view."""
+        v = self._q[: self._n_cells()]
+        v.flags.writeable = False
+        return v
+
+    @property
+    def eligibility(self) -> np.ndarray:
+        """Eligibility traces zeta(c, u), shape (cells, actions), a copy."""
+        return self._z[: self._n_cells()] * self._zs
+
+    @property
+    def visits(self) -> np.ndarray:
+        """How many times each cell was entered (trial starts and cell changes)."""
+        return self._visits[: self._n_cells()].copy()
+
+    def scale_state(self, x: np.ndarray | list[float]) -> np.ndarray:
+        """Validate a state in its own units and return it scaled (a new array)."""
+        return np.array(self._scaled(x))
+
+    def _scaled(self, x: np.ndarray | list[float]) -> list[float]:
+        """Validate and scale a state; a Python list (cheaper than numpy at these sizes)."""
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1:
+            xl = x.tolist()
+        else:
+            try:
+                arr = np.asarray(x, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"state must be a vector of numbers, got {x!r}") from None
+            if arr.ndim != 1:
+                raise ValueError(f"state must have shape ({self.config.dim},), got {arr.shape}")
+            xl = arr.tolist()
+        if len(xl) != self.config.dim:
+            raise ValueError(f"state must have shape ({self.config.dim},), got ({len(xl)},)")
+        if not all(map(math.isfinite, xl)):
+            raise ValueError(f"state must be finite, got {xl}")
+        return [v * s for v, s in zip(xl, self._inv_list)]
+
+    def cell_of(self, x: np.ndarray | list[float]) -> int:
+        """The cell a state (own units) falls in; no learning."""
+        return self._quantize(self._scaled(x), -1)
+
+    def greedy_action(self, x: np.ndarray | list[float]) -> int:
+        """The highest-valued action in x's cell (ties: lowest index); no learning, no RNG."""
+        c = self.cell_of(x)
+        return int(np.argmax(self._q[c])) if c >= 0 else 0
+
+    def start_trial(self, x0: np.ndarray | list[float]) -> int:
+        """Begin a trial at state x0; returns the first action u_t."""
+        xs = self._scaled(x0)
+        self.end_trial()  # a trial left open (e.g. cut short) is closed first
+        if self._n_cells() == 0:
+            self._on_first_state(xs)
+        self.epsilon = self.config.epsilon(self.trial)
+        self.c_t = self._quantize(xs, -1)
+        self.u_t = self._policy(self.c_t)
+        self.acc_reward = 0.0
+        self.trial_steps = 0
+        self.in_trial = True
+        self._visits[self.c_t] += 1
+        return self.u_t
+
+    def step(
+        self,
+        g: float,
+        x_next: np.ndarray | list[float],
+        terminal: bool = False,
+        bumped: bool = False,
+    ) -> int:
+        """One pass of Fig. 3's loop: reward g and state x_{t+1} observed after u_t.
+
+        Returns u_{t+1} (or -1 after a terminal step, which also ends the trial's learning).
+        """
+        if not self.in_trial:
+            raise RuntimeError("step() called outside a trial: call start_trial(x0) first")
+        g = float(g)
+        if not math.isfinite(g):
+            raise ValueError(f"reward must be finite, got {g}")
+        xs = self._scaled(x_next)
+        cfg = self.config
+        self.total_steps += 1
+        self.trial_steps += 1
+        c_t, u_t = self.c_t, self.u_t
+        c_next = self._quantize(xs, c_t)
+
+        if terminal and cfg.terminal_rule == "td":
+            # the goal's reward is never lost: a TD update with the terminal target (no
+            # bootstrap), after the same-cell append test so the partition still refines there
+            self.acc_reward += g
+            if c_next == c_t:
+                self._try_append(xs)
+            r = self.acc_reward if cfg.td_reward == "accumulated" else g
+            self._td(r - self._q[c_t, u_t], c_t, u_t)
+            self.acc_reward = 0.0
+            self.in_trial = False
+            return -1
+
+        if c_next == c_t:
+            self.acc_reward += g
+            new = self._try_append(xs)
+            if new >= 0:
+                # u_{t+1} was drawn for c_{t+1} = c_t before c_{t+1} := c_new
+                u_next = self._policy(c_t)
+                self.acc_reward = 0.0
+                c_next = new
+            elif bumped and cfg.bump_rule == "redraw":
+                u_next = self._policy(c_t)
+            elif bumped and cfg.bump_rule == "self_td":
+                u_next = self._policy(c_t)
+                r = self.acc_reward if cfg.td_reward == "accumulated" else g
+                self._td(r + cfg.gamma * self._q[c_t, u_next] - self._q[c_t, u_t], c_t, u_t)
+                self.acc_reward = 0.0
+            else:
+                u_next = u_t
+        else:
+            u_next = self._policy(c_next)
+            r = self.acc_reward + g if cfg.td_reward == "accumulated" else g
+            self._td(r + cfg.gamma * self._q[c_next, u_next] - self._q[c_t, u_t], c_t, u_t)
+            self.acc_reward = 0.0
+
+        if c_next != c_t:
+            self._visits[c_next] += 1
+        self.c_t, self.u_t = c_next, u_next
+        if terminal:
+            self.in_trial = False
+            return -1
+        return u_next
+
+    def set_action(self, u: int) -> None:
+        """Override the action to be executed next (e.g. a safety layer or a demonstration)."""
+        self.u_t = self._check_action(u)
+
+    def end_trial(self) -> None:
+        """Close the trial (after a terminal step or at the step limit): traces, counters.
+
+        A trial cut by the step limit gets no update (there is no x_{t+1} to learn from).
+        Calling it again, or with no trial started, does nothing.
+        """
+        if self.c_t < 0:
+            return
+        if self.config.trace_reset == "trial":
+            self._z[: self._n_cells()] = 0.0
+            self._zs = 1.0
+        self.trial += 1
+        self.in_trial = False
+        self.c_t = -1
+        self.u_t = -1
+        self.acc_reward = 0.0
+        self.epsilon = self.config.epsilon(self.trial)
+
+    # -- internals -----------------------------------------------------------------------------
+    def _check_action(self, u: int) -> int:
+        if isinstance(u, bool) or not isinstance(u, (int, np.integer)):
+            raise ValueError(f"action must be an integer, got {u!r}")
+        if not 0 <= int(u) < self.config.n_actions:
+            raise ValueError(f"action {u} out of range [0, {self.config.n_actions})")
+        return int(u)
+
+    def _policy(self, c: int) -> int:
+        """epsilon-greedy on Q(c, .)."""
+        if self.epsilon > 0.0 and self.rng.random() < self.epsilon:
+            return int(self.rng.integers(self.config.n_actions))
+        row = self._q[c].tolist()
+        best = max(row)
+        if self.config.tie_break == "first":
+            return row.index(best)
+        ties = [i for i, v in enumerate(row) if v == best]
+        return ties[0] if len(ties) == 1 else ties[int(self.rng.integers(len(ties)))]
+
+    def _td(self, tau: float, c: int, u: int) -> None:
+        """zeta(c_t,u_t) += 1; Q += alpha*tau*zeta for all pairs; zeta *= gamma*lambda."""
+        m = self._n_cells()
+        self._z[c, u] += 1.0 / self._zs
+        k = self.config.alpha * tau * self._zs
+        if k != 0.0:
+            t = self._tmp[:m]
+            np.multiply(self._z[:m], k, out=t)
+            self._q[:m] += t
+        self._zs *= self._gl
+        if self._zs < _RENORM:
+            self._z[:m] *= self._zs
+            self._zs = 1.0
+        self.td_updates += 1
+
+    def _resize(self, cap: int) -> None:
+        for name, fill in (("_q", self.config.q_init), ("_z", 0.0), ("_tmp", 0.0)):
+            old = getattr(self, name)
+            new = np.full((cap, old.shape[1]), fill)
+            new[: len(old)] = old
+            setattr(self, name, new)
+        v = np.zeros(cap, dtype=np.int64)
+        v[: len(self._visits)] = self._visits
+        self._visits = v
+
+
+class TDAVQ(TDLearner):
+    """TD-AVQ: Fig. 3 with the adaptive codebook (append inside a cell, merge between trials)."""
+
+    kind = "tdavq"
+
+    def __init__(self, config: LearnerConfig, seed: int | None = None) -> None:
+        self.codebook = Codebook(config.dim)
+        super().__init__(config, seed)
+        self._delta2 = config.delta**2
+
+    @classmethod
+    def from_arrays(
+        cls,
+        config: LearnerConfig,
+        codewords: np.ndarray,
+        q: np.ndarray,
+        seed: int | None = None,
+    ) -> TDAVQ:
+        """A learner with the given codewords (state's own units) and Q, between trials."""
+        cw = np.asarray(codewords, dtype=float)
+        q = np.asarray(q, dtype=float)
+        if cw.ndim != 2 or cw.shape[1] != config.dim:
+            raise ValueError(f"codewords must have shape (m, {config.dim}), got {cw.shape}")
+        if q.shape != (len(cw), config.n_actions):
+            raise ValueError(f"q must have shape ({len(cw)}, {config.n_actions}), got {q.shape}")
+        if not (np.all(np.isfinite(cw)) and np.all(np.isfinite(q))):
+            raise ValueError("codewords and q must be finite")
+        agent = cls(config, seed)
+        agent._load_cells(cw / np.asarray(config.scale), q)
+        return agent
+
+    def _load_cells(self, cw_scaled: np.ndarray, q: np.ndarray) -> None:
+        m = len(cw_scaled)
+        self.codebook.replace_all(cw_scaled)
+        if m > self._q.shape[0]:
+            self._resize(m)
+        self._q[:m] = q
+        self._z[:m] = 0.0
+        self._zs = 1.0
+        self._visits[:m] = 0
+
+    def _n_cells(self) -> int:
+        return self.codebook.m
+
+    def _quantize(self, xs: list[float], hint: int) -> int:
+        return self.codebook.nearest(xs, hint)
+
+    def _on_first_state(self, xs: list[float]) -> None:
+        self._append(xs, parent=-1)
+
+    @property
+    def codewords(self) -> np.ndarray:
+        """Codewords in the state's own units, shape (cells, dim)."""
+        return self.codebook.codewords / self._inv_scale
+
+    def _try_append(self, xs: list[float]) -> int:
+        cfg = self.config
+        acc = self.acc_reward
+        if not (acc > cfg.chi if cfg.chi_test == "signed" else abs(acc) > cfg.chi):
+            return -1
+        d2 = self.codebook.dist2(self.c_t, xs)
+        if not (d2 > self._delta2 if cfg.delta_test == "strict" else d2 >= self._delta2):
+            return -1
+        return self._append(xs, parent=self.c_t)
+
+    def _append(self, xs: list[float], parent: int) -> int:
+        if self.codebook.m == self._q.shape[0]:
+            self._resize(2 * self._q.shape[0])
+        k = self.codebook.append(xs)
+        self._q[k] = (
+            self._q[parent] if parent >= 0 and self.config.new_q == "parent" else self.config.q_init
+        )
+        self._z[k] = 0.0
+        self._visits[k] = 0
+        self.appends += 1
+        return k
+
+    def merge(self) -> tuple[int, int]:
+        """Fig. 3's second box: merge nearest-neighbour pairs with similar Q profiles.
+
+        Between trials only. Returns (cells before, cells after).
+        """
+        if self.c_t >= 0:
+            raise RuntimeError("merge() during a trial: merge between trials (end_trial first)")
+        before = self.codebook.m
+        if before < 2:
+            return before, before
+        cw = self.codebook.codewords.copy()
+        m = before
+        q = self._q[:m].copy()
+        z = self._z[:m] * self._zs
+        visits = self._visits[:m].copy()
+        if self.config.merge_order == "snapshot":
+            cw, q, z, visits = _merge_pass(cw, q, z, visits, self.config, once=True)
+        else:
+            while True:
+                n = len(cw)
+                cw, q, z, visits = _merge_pass(cw, q, z, visits, self.config, once=False)
+                if len(cw) == n:
+                    break
+        after = len(cw)
+        self.codebook.replace_all(cw)
+        cap = max(self._q.shape[0], after)
+        self._q = np.full((cap, self.config.n_actions), self.config.q_init)
+        self._z = np.zeros_like(self._q)
+        self._tmp = np.zeros_like(self._q)
+        self._visits = np.zeros(cap, dtype=np.int64)
+        self._q[:after], self._z[:after], self._visits[:after] = q, z, visits
+        self._zs = 1.0
+        self.merges += before - after
+        return before, after
+
+
+def merge_candidates(cw: np.ndarray, q: np.ndarray, config: LearnerConfig) -> list[tuple[int, int]]:
+    """Pairs (i, j), i ascending, where c_j is c_i's unique nearest neighbour (Fig. 3:
+    ||c_i - c_j|| < ||c_i - c_h|| for all h != i, j) and the Q profiles differ by <= rho."""
+    m = len(cw)
+    if m < 2:
+        return []
+    d2 = pairwise_dist2(cw)
+    np.fill_diagonal(d2, np.inf)
+    nn = d2.argmin(axis=1)
+    nearest = d2[np.arange(m), nn]
+    if m > 2:
+        d2[np.arange(m), nn] = np.inf
+        unique = nearest < d2.min(axis=1)
+    else:
+        unique = np.ones(m, dtype=bool)
+    diff = ((q - q[nn]) ** 2).sum(axis=1)
+    if config.merge_metric == "mean":
+        diff = diff / q.shape[1]
+    ok = unique & (diff <= config.rho)
+    if config.merge_pair == "mutual":
+        ok &= nn[nn] == np.arange(m)
+    return [(int(i), int(nn[i])) for i in np.flatnonzero(ok)]
+
+
+def _merge_pass(cw, q, z, visits, config: LearnerConfig, once: bool):
+    """Merge the qualifying pairs of one snapshot (once=True: every one whose codewords are
+    both still unmerged) or only the first pair (once=False, for the sequential order)."""
+    pairs = merge_candidates(cw, q, config)
+    if not pairs:
+        return cw, q, z, visits
+    used = np.zeros(len(cw), dtype=bool)
+    new_c, new_q, new_z, new_v = [], [], [], []
+    for i, j in pairs:
+        if used[i] or used[j]:
+            continue
+        used[i] = used[j] = True
+        new_c.append((cw[i] + cw[j]) / 2.0)
+        new_q.append((q[i] + q[j]) / 2.0)
+        new_z.append((z[i] + z[j]) / 2.0)
+        new_v.append(visits[i] + visits[j])
+        if not once:
+            break
+    keep = ~used
+    return (
+        np.vstack([cw[keep], np.array(new_c)]),
+        np.vstack([q[keep], np.array(new_q)]),
+        np.vstack([z[keep], np.array(new_z)]),
+        np.concatenate([visits[keep], np.array(new_v, dtype=np.int64)]),
+    )
+
+
+class GridLearner(TDLearner):
+    """The uniform-grid control: the same TD rule of Fig. 3 over fixed cells (no append/merge)."""
+
+    kind = "grid"
+
+    def __init__(
+        self,
+        config: LearnerConfig,
+        low: np.ndarray | list[float],
+        high: np.ndarray | list[float],
+        cell: np.ndarray | list[float],
+        seed: int | None = None,
+    ) -> None:
+        """low/high/cell in the state's own units (scaled internally like the codebook)."""
+        inv = 1.0 / np.asarray(config.scale, dtype=float)
+        low, high, cell = (np.asarray(v, dtype=float) for v in (low, high, cell))
+        if low.shape != (config.dim,):
+            raise ValueError(f"grid low must have {config.dim} entries, got {low.shape}")
+        self.grid = UniformGrid(low * inv, high * inv, cell * inv)
+        self.grid_spec = (low, high, cell)
+        super().__init__(config, seed)
+
+    def _n_cells(self) -> int:
+        return self.grid.m
+
+    def _quantize(self, xs: list[float], hint: int) -> int:
+        return self.grid.nearest(xs, hint)
+
+    @property
+    def codewords(self) -> np.ndarray:
+        """Cell centres in the state's own units."""
+        return self.grid.centres() * np.asarray(self.config.scale)
