@@ -15,15 +15,22 @@ import time
 
 import numpy as np
 
-from tdavq_ros.core import LearnerConfig, TDAVQ
+from tdavq_ros.core import TDAVQ, LearnerConfig
 
 
 def bench(m: int, dim: int, n_actions: int, steps: int, seed: int = 0) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     cw = rng.uniform(0.0, 1.0, (m, dim))
     cell = m ** (-1.0 / dim)  # typical codeword spacing in the unit box
-    cfg = LearnerConfig(dim=dim, n_actions=n_actions, chi=1e12, delta=0.0, epsilon_start=0.1,
-                        epsilon_end=0.1, epsilon_schedule="constant")
+    cfg = LearnerConfig(
+        dim=dim,
+        n_actions=n_actions,
+        chi=1e12,
+        delta=0.0,
+        epsilon_start=0.1,
+        epsilon_end=0.1,
+        epsilon_schedule="constant",
+    )
     a = TDAVQ.from_arrays(cfg, cw, rng.normal(size=(m, n_actions)), seed=seed)
     xs = np.clip(np.cumsum(rng.normal(0, 0.15 * cell, (steps, dim)), axis=0) + 0.5, 0, 1)
     gs = rng.normal(size=steps).tolist()
@@ -50,14 +57,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
     args = ap.parse_args()
-    print(f"{'codewords':>9} {'dim':>3} {'actions':>7} {'median µs':>10} {'p99 µs':>8} "
-          f"{'TD steps':>8}")
+    print(
+        f"{'codewords':>9} {'dim':>3} {'actions':>7} {'median µs':>10} {'p99 µs':>8} "
+        f"{'TD steps':>8}"
+    )
     for m in (10, 100, 500, 2000):
         for dim in (2, 5):
             for n_actions in (4, 8):
                 r = bench(m, dim, n_actions, args.steps)
-                print(f"{m:>9} {dim:>3} {n_actions:>7} {r['median_us']:>10.2f} "
-                      f"{r['p99_us']:>8.2f} {r['td_frac']:>8.1%}")
+                print(
+                    f"{m:>9} {dim:>3} {n_actions:>7} {r['median_us']:>10.2f} "
+                    f"{r['p99_us']:>8.2f} {r['td_frac']:>8.1%}"
+                )
     print("target: median <= 5 µs per step at 500 codewords")
 
 

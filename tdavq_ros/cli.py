@@ -9,8 +9,10 @@ from collections.abc import Callable, Sequence
 
 def _not_yet(name: str, issue: int) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
-        print(f"tdavq {name}: not implemented in this build yet (tracked as issue {issue})",
-              file=sys.stderr)
+        print(
+            f"tdavq {name}: not implemented in this build yet (tracked as issue {issue})",
+            file=sys.stderr,
+        )
         return 2
 
     return run

@@ -6,12 +6,21 @@ import json
 import numpy as np
 import pytest
 
-from tdavq_ros.core import CheckpointError, GridLearner, LearnerConfig, TDAVQ, load, save
+from tdavq_ros.core import TDAVQ, CheckpointError, GridLearner, LearnerConfig, load, save
 
 
 def _fingerprint(a):
-    return (a.q.tobytes(), a.eligibility.tobytes(), a.codewords.tobytes(), a.c_t, a.u_t,
-            a.acc_reward, a.total_steps, a.trial, json.dumps(a.rng.bit_generator.state))
+    return (
+        a.q.tobytes(),
+        a.eligibility.tobytes(),
+        a.codewords.tobytes(),
+        a.c_t,
+        a.u_t,
+        a.acc_reward,
+        a.total_steps,
+        a.trial,
+        json.dumps(a.rng.bit_generator.state),
+    )
 
 
 @pytest.fixture

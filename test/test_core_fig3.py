@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tdavq_ros.core import FAITHFUL, GridLearner, LearnerConfig, TDAVQ
+from tdavq_ros.core import FAITHFUL, TDAVQ, GridLearner, LearnerConfig
 
 HAND = dict(
     dim=2,

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tdavq_ros.core import Codebook, LearnerConfig, TDAVQ, load, merge_candidates, save
+from tdavq_ros.core import TDAVQ, Codebook, LearnerConfig, load, merge_candidates, save
 
 coords = st.floats(-100.0, 100.0, allow_nan=False, width=64)
 
@@ -13,10 +13,12 @@ coords = st.floats(-100.0, 100.0, allow_nan=False, width=64)
 def codebook_and_queries(draw):
     dim = draw(st.integers(1, 5))
     m = draw(st.integers(1, 60))
-    cw = np.array(draw(st.lists(st.lists(coords, min_size=dim, max_size=dim), min_size=m,
-                                max_size=m)))
-    qs = np.array(draw(st.lists(st.lists(coords, min_size=dim, max_size=dim), min_size=1,
-                                max_size=20)))
+    cw = np.array(
+        draw(st.lists(st.lists(coords, min_size=dim, max_size=dim), min_size=m, max_size=m))
+    )
+    qs = np.array(
+        draw(st.lists(st.lists(coords, min_size=dim, max_size=dim), min_size=1, max_size=20))
+    )
     hints = draw(st.lists(st.integers(-1, m - 1), min_size=len(qs), max_size=len(qs)))
     return cw, qs, hints
 
@@ -36,21 +38,49 @@ def test_quantizer_agrees_with_brute_force(data):
 
 
 def _random_learner(draw, dim, n_actions, m):
-    cw = np.array(draw(st.lists(st.lists(coords, min_size=dim, max_size=dim), min_size=m,
-                                max_size=m, unique_by=lambda r: tuple(r))))
-    q = np.array(draw(st.lists(st.lists(st.floats(-2, 2), min_size=n_actions,
-                                        max_size=n_actions), min_size=m, max_size=m)))
+    cw = np.array(
+        draw(
+            st.lists(
+                st.lists(coords, min_size=dim, max_size=dim),
+                min_size=m,
+                max_size=m,
+                unique_by=lambda r: tuple(r),
+            )
+        )
+    )
+    q = np.array(
+        draw(
+            st.lists(
+                st.lists(st.floats(-2, 2), min_size=n_actions, max_size=n_actions),
+                min_size=m,
+                max_size=m,
+            )
+        )
+    )
     return cw, q
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.data(), st.integers(1, 3), st.integers(1, 4), st.integers(2, 40),
-       st.sampled_from(["snapshot", "sequential"]), st.sampled_from(["sum", "mean"]),
-       st.sampled_from(["one_way", "mutual"]), st.floats(0.0, 3.0))
+@given(
+    st.data(),
+    st.integers(1, 3),
+    st.integers(1, 4),
+    st.integers(2, 40),
+    st.sampled_from(["snapshot", "sequential"]),
+    st.sampled_from(["sum", "mean"]),
+    st.sampled_from(["one_way", "mutual"]),
+    st.floats(0.0, 3.0),
+)
 def test_merge_never_grows_and_averages(data, dim, n_actions, m, order, metric, pair, rho):
     cw, q = _random_learner(data.draw, dim, n_actions, m)
-    cfg = LearnerConfig(dim=dim, n_actions=n_actions, rho=rho, merge_order=order,
-                        merge_metric=metric, merge_pair=pair)
+    cfg = LearnerConfig(
+        dim=dim,
+        n_actions=n_actions,
+        rho=rho,
+        merge_order=order,
+        merge_metric=metric,
+        merge_pair=pair,
+    )
     a = TDAVQ.from_arrays(cfg, cw, q)
     pairs = merge_candidates(cw, q, cfg)
     before, after = a.merge()
@@ -68,31 +98,51 @@ def test_merge_never_grows_and_averages(data, dim, n_actions, m, order, metric, 
         keep = [k for k in range(m) if k not in used]
         np.testing.assert_array_equal(a.codewords[: len(keep)], cw[keep])
         np.testing.assert_array_equal(a.q[: len(keep)], q[keep])
-        for c, qq in zip(a.codewords[len(keep):], a.q[len(keep):]):
+        for c, qq in zip(a.codewords[len(keep) :], a.q[len(keep) :]):
             np.testing.assert_allclose(qq, expected[tuple(c)])
     if not pairs:
         assert after == before
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 2**31), st.floats(0.0, 0.99), st.floats(0.0, 1.0),
-       st.sampled_from(["hold", "redraw", "self_td"]), st.sampled_from(["last", "accumulated"]))
+@given(
+    st.integers(0, 2**31),
+    st.floats(0.0, 0.99),
+    st.floats(0.0, 1.0),
+    st.sampled_from(["hold", "redraw", "self_td"]),
+    st.sampled_from(["last", "accumulated"]),
+)
 def test_no_nan_for_finite_inputs(seed, gamma_lam, frac, bump, td_reward):
     # accumulating traces are stable when alpha * max trace <= 1, i.e. alpha <= 1 - gamma*lambda
     gamma = 0.99
     lam = min(gamma_lam / gamma, 1.0)
     alpha = max(1e-3, frac * (1.0 - gamma * lam))
-    cfg = LearnerConfig(dim=3, n_actions=5, alpha=alpha, gamma=gamma, lam=lam, chi=0.3,
-                        delta=0.5, epsilon_start=0.5, epsilon_end=0.5, bump_rule=bump,
-                        td_reward=td_reward, epsilon_schedule="constant")
+    cfg = LearnerConfig(
+        dim=3,
+        n_actions=5,
+        alpha=alpha,
+        gamma=gamma,
+        lam=lam,
+        chi=0.3,
+        delta=0.5,
+        epsilon_start=0.5,
+        epsilon_end=0.5,
+        bump_rule=bump,
+        td_reward=td_reward,
+        epsilon_schedule="constant",
+    )
     rng = np.random.default_rng(seed)
     a = TDAVQ(cfg, seed=seed)
     for _ in range(3):
         a.start_trial(rng.uniform(-5, 5, 3))
         for t in range(150):
             done = t == 149 or rng.random() < 0.01
-            a.step(rng.uniform(-1e3, 1e3), rng.uniform(-5, 5, 3), terminal=done,
-                   bumped=rng.random() < 0.2)
+            a.step(
+                rng.uniform(-1e3, 1e3),
+                rng.uniform(-5, 5, 3),
+                terminal=done,
+                bumped=rng.random() < 0.2,
+            )
             if done:
                 break
         a.end_trial()
@@ -111,8 +161,15 @@ def _drive(a, rng, steps):
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31), st.integers(0, 60))
 def test_save_load_is_identical_and_behaves_identically(tmp_path_factory, seed, split):
-    cfg = LearnerConfig(dim=2, n_actions=4, chi=0.3, delta=0.4, epsilon_start=0.3,
-                        epsilon_end=0.3, epsilon_schedule="constant")
+    cfg = LearnerConfig(
+        dim=2,
+        n_actions=4,
+        chi=0.3,
+        delta=0.4,
+        epsilon_start=0.3,
+        epsilon_end=0.3,
+        epsilon_schedule="constant",
+    )
     a = TDAVQ(cfg, seed=seed)
     rng = np.random.default_rng(seed)
     a.start_trial([0.0, 0.0])
@@ -123,7 +180,12 @@ def test_save_load_is_identical_and_behaves_identically(tmp_path_factory, seed, 
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_allclose(a.eligibility, b.eligibility, rtol=1e-15)
     assert (a.c_t, a.u_t, a.acc_reward, a.trial, a.total_steps) == (
-        b.c_t, b.u_t, b.acc_reward, b.trial, b.total_steps)
+        b.c_t,
+        b.u_t,
+        b.acc_reward,
+        b.trial,
+        b.total_steps,
+    )
     r2 = np.random.default_rng(0)
     r2.bit_generator.state = rng.bit_generator.state  # the same world inputs for both
     assert _drive(a, rng, 40) == _drive(b, r2, 40)

@@ -19,20 +19,45 @@ def test_package_xml_format3_ament_python_with_exec_depends():
     assert root.get("format") == "3" and root.findtext("name") == "tdavq_ros"
     assert root.find("export/build_type").text == "ament_python"
     deps = {e.text for e in root.findall("exec_depend")}
-    for needed in ("rclpy", "geometry_msgs", "sensor_msgs", "std_srvs", "visualization_msgs",
-                   "diagnostic_msgs", "python3-numpy", "python3-pybullet-pip"):
+    for needed in (
+        "rclpy",
+        "geometry_msgs",
+        "sensor_msgs",
+        "std_srvs",
+        "visualization_msgs",
+        "diagnostic_msgs",
+        "python3-numpy",
+        "python3-pybullet-pip",
+    ):
         assert needed in deps, needed
 
 
 @pytest.mark.skipif(shutil.which("colcon", path=str(BIN)) is None, reason="colcon not installed")
 def test_colcon_build_installs_executables_index_and_share(tmp_path):
     src = tmp_path / "ws" / "src" / "tdavq_ros"
-    ignore = shutil.ignore_patterns(".venv", ".git", "build", "install", "log", "runs", "out",
-                                    "__pycache__", "*.egg-info", ".pytest_cache", ".hypothesis")
+    ignore = shutil.ignore_patterns(
+        ".venv",
+        ".git",
+        "build",
+        "install",
+        "log",
+        "runs",
+        "out",
+        "__pycache__",
+        "*.egg-info",
+        ".pytest_cache",
+        ".hypothesis",
+    )
     shutil.copytree(ROOT, src, ignore=ignore)
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
-    r = subprocess.run([str(BIN / "colcon"), "build", "--base-paths", "src"], cwd=tmp_path / "ws",
-                       env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [str(BIN / "colcon"), "build", "--base-paths", "src"],
+        cwd=tmp_path / "ws",
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     inst = tmp_path / "ws" / "install" / "tdavq_ros"
     for exe in ("planner", "sim", "recorder", "tdavq"):
@@ -42,9 +67,11 @@ def test_colcon_build_installs_executables_index_and_share(tmp_path):
     share = inst / "share" / "tdavq_ros"
     assert (share / "package.xml").is_file()
     assert sorted(p.name for p in (share / "launch").iterdir()) == sorted(
-        p.name for p in (ROOT / "launch").glob("*.launch.py"))
+        p.name for p in (ROOT / "launch").glob("*.launch.py")
+    )
     assert sorted(p.name for p in (share / "config").iterdir()) == sorted(
-        p.name for p in (ROOT / "config").glob("*.yaml"))
+        p.name for p in (ROOT / "config").glob("*.yaml")
+    )
     assert any((share / "config").iterdir())
 
 
@@ -68,8 +95,18 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_core_is_plain_numpy_and_nothing_in_tdavq_ros_imports_sim_bridge():
-    ros = {"rclpy", "geometry_msgs", "sensor_msgs", "std_msgs", "std_srvs", "rosbags",
-           "visualization_msgs", "diagnostic_msgs", "pybullet", "sim_bridge"}
+    ros = {
+        "rclpy",
+        "geometry_msgs",
+        "sensor_msgs",
+        "std_msgs",
+        "std_srvs",
+        "rosbags",
+        "visualization_msgs",
+        "diagnostic_msgs",
+        "pybullet",
+        "sim_bridge",
+    }
     for f in (ROOT / "tdavq_ros" / "core").glob("*.py"):
         assert not (_imports(f) & ros), f
     # worlds reach the runner through a configured entry point ("module:Class"), never an import

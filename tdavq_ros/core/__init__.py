@@ -2,17 +2,17 @@
 
 from .checkpoint import CheckpointError, load, save
 from .config import CHOICES, FAITHFUL, LearnerConfig
-from .learner import GridLearner, TDAVQ, TDLearner, merge_candidates
+from .learner import TDAVQ, GridLearner, TDLearner, merge_candidates
 from .quantizer import Codebook, UniformGrid
 
 __all__ = [
     "CHOICES",
     "FAITHFUL",
+    "TDAVQ",
     "CheckpointError",
     "Codebook",
     "GridLearner",
     "LearnerConfig",
-    "TDAVQ",
     "TDLearner",
     "UniformGrid",
     "load",

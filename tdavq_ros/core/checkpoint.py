@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .config import LearnerConfig
-from .learner import GridLearner, TDAVQ, TDLearner
+from .learner import TDAVQ, GridLearner, TDLearner
 
 FORMAT_VERSION = 1
 _COUNTERS = ("trial", "total_steps", "trial_steps", "td_updates", "appends", "merges")

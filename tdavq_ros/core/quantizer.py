@@ -103,16 +103,21 @@ class Codebook:
 
     def _grow(self) -> None:
         cap = 2 * self._c.shape[0]
-        for name, fill in (("_c", 0.0), ("_m2c", 0.0), ("_n2", 0.0), ("_half2", np.inf),
-                           ("_tmp", 0.0)):
+        for name, fill in (
+            ("_c", 0.0),
+            ("_m2c", 0.0),
+            ("_n2", 0.0),
+            ("_half2", np.inf),
+            ("_tmp", 0.0),
+        ):
             old = getattr(self, name)
-            new = np.full((cap,) + old.shape[1:], fill)
+            new = np.full((cap, *old.shape[1:]), fill)
             new[: old.shape[0]] = old
             setattr(self, name, new)
 
 
 class UniformGrid:
-    """A fixed grid over a box: cell index = ravelled floor((x - low) / cell), clipped to the box."""
+    """A fixed grid over a box: cell = ravelled floor((x - low) / cell size), clipped to the box."""
 
     def __init__(self, low: np.ndarray, high: np.ndarray, cell: np.ndarray) -> None:
         self.low = np.asarray(low, dtype=float)
@@ -131,8 +136,12 @@ class UniformGrid:
             [int(np.prod(self.shape[i + 1 :])) for i in range(self.dim)], dtype=np.int64
         )
         self._axes = list(
-            zip(self.low.tolist(), self.cell.tolist(), [n - 1 for n in self.shape],
-                self._strides.tolist())
+            zip(
+                self.low.tolist(),
+                self.cell.tolist(),
+                [n - 1 for n in self.shape],
+                self._strides.tolist(),
+            )
         )
 
     def nearest(self, xs: np.ndarray | list[float], hint: int = -1) -> int:

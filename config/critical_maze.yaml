@@ -1,0 +1,19 @@
+# Critical-region maze (paper Fig. 6, Section 4.1): start line at the bottom, goal line at the
+# top, a barrier with a one-unit opening between them. A grid at the opening's width has
+# 50 x 30 = 1500 cells; the shortest start-to-goal path is 59 actions (paper: about 60).
+tdavq_sim:
+  ros__parameters:
+    world: critical_maze
+    unit: 0.5
+    size: [50.0, 30.0]
+    walls: []
+    barrier_y: 14.0
+    barrier_thickness: 1.0
+    opening: [40.0, 41.0]
+    start: [1.0, 0.0, 11.0, 1.0]    # the start line
+    goal: [0.0, 29.0, 50.0, 30.0]   # the goal line
+    robot_radius: 0.25
+    step: 1.0
+    n_beams: 16
+    beam_range: 10.0
+    max_steps: 1000

@@ -1,0 +1,16 @@
+# Open maze (paper Fig. 5): state (x, y), four compass actions of one unit, goal in a corner.
+# One file for both nodes (ROS 2 parameter format); the headless runner reads the same file.
+tdavq_sim:
+  ros__parameters:
+    world: open_maze
+    unit: 0.5                  # metres per maze unit (a Nomad 200 is about 0.5 m across)
+    size: [12.0, 10.0]         # width, height (units); outer walls are added around
+    walls: [4.0, 0.0, 5.0, 6.0,    # x0, y0, x1, y1 per wall (units)
+            8.0, 4.0, 9.0, 10.0]
+    goal: [10.0, 8.0, 12.0, 10.0]
+    start: [0.0, 0.0, 12.0, 10.0]  # starts: free lattice points (cell centres) in this region
+    robot_radius: 0.25
+    step: 1.0
+    n_beams: 16
+    beam_range: 10.0
+    max_steps: 500

@@ -1,0 +1,21 @@
+# 2-D peg-in-hole (paper Section 5, Fig. 9): workspace 64 x 30 units, peg 8 long x 4 wide, hole
+# 4 wide plus a 0.2-unit clearance (the paper's is zero: see README), eight directions at
+# constant speed, the peg placed at random at the start of each trial.
+tdavq_sim:
+  ros__parameters:
+    world: peg_in_hole
+    unit: 0.005                # metres per unit: a 20 x 40 mm peg
+    workspace: [64.0, 30.0]
+    peg_size: [4.0, 8.0]       # width, length
+    hole_width: 4.0
+    clearance: 0.2
+    hole_x: 32.0
+    hole_depth: 8.0
+    hole_chamfer: 1.0
+    insert_depth: 4.0          # inserted once the tip is this deep in the hole
+    peg_start: [2.0, 2.0, 62.0, 22.0]  # region of the peg's tip at reset
+    step: 1.0                  # units per action (constant speed: step / dt)
+    dt: 0.01                   # s per physics step, one per action
+    max_force: 20.0            # N: the arm's push when blocked
+    friction: 0.1
+    max_steps: 600
