@@ -19,3 +19,35 @@ tdavq_sim:
     max_force: 20.0            # N: the arm's push when blocked
     friction: 0.1
     max_steps: 600
+
+tdavq_planner:
+  ros__parameters:
+    task:
+      kind: peg
+      unit: 0.005
+      step: 1.0
+      insert_depth: 4.0
+      goal_reward: 1.0
+      bump_penalty: -0.5
+      step_reward: 0.0
+      force_scale: 5.0           # N per metric unit of Fx, Fy
+      torque_scale: 0.1          # N m per metric unit of Mz
+    learner:
+      kind: tdavq
+      chi: 0.4
+      delta: 3.0
+      rho: 0.01
+      alpha: 0.2
+      gamma: 0.95
+      lam: 0.8
+      epsilon_start: 1.0
+      epsilon_end: 0.02
+      epsilon_decay_trials: 8000
+    grid:                        # fixed grid: 1-unit position cells x 2 bins per force axis
+      low: [0.0, -0.04, -40.0, -40.0, -2.0]
+      high: [0.32, 0.15, 40.0, 40.0, 2.0]
+      cell: [0.005, 0.005, 40.0, 40.0, 2.0]
+    run:
+      trials: 10000
+      max_steps: 600
+      merge_every: 0

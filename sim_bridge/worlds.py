@@ -58,6 +58,8 @@ class _BulletWorld(gym.Env):
         )
 
     def _check_action(self, action: Any) -> int:
+        if type(action) is int and 0 <= action < self._n_actions:
+            return action
         n = self.action_space.n
         if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
             raise ValueError(f"action must be an integer in [0, {n}), got {action!r}")
@@ -108,6 +110,7 @@ class MazeWorld(_BulletWorld):
         if not self._inside(self.goal, margin=0.0):
             raise ValueError(f"goal = {list(p.goal)} lies outside the maze size {list(p.size)}")
         self.action_space = spaces.Discrete(4)
+        self._n_actions = 4
         L = self.unit
         self.observation_space = spaces.Dict(
             {
@@ -393,6 +396,7 @@ class PegInHoleWorld(_BulletWorld):
             physicsClientId=self._cid,
         )
         self.action_space = spaces.Discrete(8)
+        self._n_actions = 8
         L = self.unit
         fb = 100.0 * p.max_force  # far beyond any contact force the arm can produce
         wb = np.array([fb, fb, fb * self.peg_l * L])
@@ -570,3 +574,9 @@ def make_world(params: WorldParams, render_mode: str | None = None) -> _BulletWo
     if params.world == "peg_in_hole":
         return PegInHoleWorld(params, render_mode)
     return MazeWorld(params, render_mode)
+
+
+def from_param_file(path: str, render_mode: str | None = None, **overrides: Any) -> _BulletWorld:
+    """The world of a task file's ``tdavq_sim`` section, with overrides (the runner's hook)."""
+    p = WorldParams.from_file(path)
+    return make_world(_with(p, overrides), render_mode)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 
 def _not_yet(name: str, issue: int) -> Callable[[argparse.Namespace], int]:
@@ -16,6 +18,105 @@ def _not_yet(name: str, issue: int) -> Callable[[argparse.Namespace], int]:
         return 2
 
     return run
+
+
+def _train(args: argparse.Namespace) -> int:
+    from . import plots, run_config
+    from .core import load
+    from .experiments import plot_partition, summarize
+    from .runner import read_metrics, train
+
+    cfg = run_config.load(args.config)
+    name = cfg.path.stem if cfg.path else "run"
+    out = Path(args.out or f"runs/{name}-s{args.seed}")
+    agent = None
+    if args.resume:
+        agent = load(args.resume, expect=cfg.learner)
+        print(f"resuming from {args.resume} at trial {agent.trial} with {agent.n_cells} cells")
+    t0 = time.perf_counter()
+    world = cfg.make_world()
+    try:
+        agent, res = train(
+            cfg,
+            seed=args.seed,
+            out=out,
+            trials=args.trials,
+            agent=agent,
+            world=world,
+            progress=True,
+            checkpoint_every=100,
+            label=name,
+        )
+        s = summarize(cfg, res, agent, time.perf_counter() - t0)
+        m = read_metrics(out / "metrics.csv")
+        plots.curves(
+            {name: [m["steps"]]},
+            out / "learning.png",
+            f"{name}: steps per trial",
+            "steps (50-trial mean)",
+            window=50,
+            logy=True,
+        )
+        plots.curves(
+            {name: [m["success"]]},
+            out / "success.png",
+            f"{name}: success rate",
+            "success over 100 trials",
+            window=100,
+        )
+        plots.curves({name: [m["cells"]]}, out / "cells.png", f"{name}: cells", "cells")
+        plot_partition(cfg, agent, world, out / "partition.png", name)
+    finally:
+        world.close()
+    print(
+        f"{name}: {s['trials']} trials in {s['wall_s']:.0f}s, success over the last 100 "
+        f"{s['success_last100']:.0%}, {agent.n_cells} cells; files in {out}/"
+    )
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    """Headless stand-in until the ROS nodes land: train the default task, show the result."""
+    args.config = args.task
+    args.seed = 0
+    args.resume = None
+    args.out = args.out or f"runs/demo-{args.task}"
+    return _train(args)
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from .experiments import run_experiment
+    from .report import load_summaries, write
+
+    out = Path(args.out or f"runs/{args.name}")
+    s = run_experiment(args.name, args.seeds, out, jobs=args.jobs, quick=args.quick)
+    rep = write(
+        out.parent, load_summaries(out.parent, [args.name]), s["wall_s"], args.seeds, args.quick
+    )
+    print(
+        f"{args.name}: {len(s['runs'])} runs in {s['wall_s'] / 60:.1f} min; figures in "
+        f"{out}/, table in {rep}"
+    )
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from .experiments import EXPERIMENTS, run_experiment
+    from .report import load_summaries, write
+
+    out = Path(args.out or "runs/reproduce")
+    t0 = time.perf_counter()
+    for name in EXPERIMENTS:
+        run_experiment(name, args.seeds, out / name, jobs=args.jobs, quick=args.quick)
+    rep = write(
+        out,
+        load_summaries(out, list(EXPERIMENTS)),
+        time.perf_counter() - t0,
+        args.seeds,
+        args.quick,
+    )
+    print(f"report: {rep} ({(time.perf_counter() - t0) / 60:.1f} min)")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,22 +132,22 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     t.add_argument("--out", default=None, help="output folder (default: runs/<task>-s<seed>)")
     t.add_argument("--resume", default=None, help="checkpoint (.npz) to continue from")
-    t.set_defaults(run=_not_yet("train", 4))
+    t.set_defaults(run=_train)
 
     e = sub.add_parser("experiment", help="one of the paper's experiments over several seeds")
-    e.add_argument("name", help="fig5, fig6, grid-maze, peg, grid-peg, peers")
+    e.add_argument("name", help="fig5, fig6, grid-maze, peg, grid-peg")
     e.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
     e.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
     e.add_argument("--out", default=None, help="output folder")
     e.add_argument("--quick", action="store_true", help="few trials: a smoke run")
-    e.set_defaults(run=_not_yet("experiment", 4))
+    e.set_defaults(run=_experiment)
 
     r = sub.add_parser("reproduce", help="run every experiment and write REPORT.md")
     r.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
     r.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
     r.add_argument("--out", default=None, help="output folder")
     r.add_argument("--quick", action="store_true", help="few trials: a smoke run")
-    r.set_defaults(run=_not_yet("reproduce", 4))
+    r.set_defaults(run=_reproduce)
 
     a = sub.add_parser("analyze", help="figures and a summary from a recorded rosbag")
     a.add_argument("bag", help="rosbag2 directory")
@@ -57,13 +158,23 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--task", default="open_maze", help="task name (default: open_maze)")
     d.add_argument("--trials", type=int, default=None, help="number of trials")
     d.add_argument("--out", default=None, help="output folder")
-    d.set_defaults(run=_not_yet("demo", 5))
+    d.set_defaults(run=_demo)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.run(args) or 0)
+    try:
+        return int(args.run(args) or 0)
+    except (ValueError, FileNotFoundError) as e:  # bad input: say what, not a traceback
+        print(f"tdavq {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"tdavq {args.command}: interrupted (metrics and checkpoint so far are kept)",
+            file=sys.stderr,
+        )
+        return 130
 
 
 if __name__ == "__main__":

@@ -1,0 +1,387 @@
+"""The paper's experiments, one definition each, run over seeds in parallel processes.
+
+Each experiment is a set of variants (a task file plus changes to it); each (variant, seed) is
+one headless run writing ``<out>/<variant>/seed<k>/{metrics.csv, checkpoint.npz, summary.json}``.
+After the runs, the experiment's figures and its rows of the report are written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import plots, run_config
+from .core import FAITHFUL, load
+from .runner import greedy_rollout, read_metrics, train
+
+SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
+
+
+@dataclass
+class Variant:
+    name: str
+    task: str  # built-in task name or path
+    learner: dict[str, Any] = field(default_factory=dict)
+    run: dict[str, Any] = field(default_factory=dict)  # trials, max_steps, merge_every
+    kind: str | None = None  # learner kind override (tdavq | grid)
+    quick: dict[str, Any] = field(default_factory=dict)  # run changes in --quick mode
+    note: str = ""
+
+    def config(self, quick: bool) -> run_config.RunConfig:
+        cfg = run_config.load(self.task)
+        run = {**self.run, **(self.quick if quick else {})}
+        learner = dict(self.learner)
+        if quick and "epsilon_decay_trials" not in learner:
+            trials = run.get("trials", cfg.trials)
+            learner["epsilon_decay_trials"] = max(1, int(0.8 * trials))
+        cfg = cfg.replace(**run).with_learner(**learner)
+        return cfg.replace(learner_kind=self.kind) if self.kind else cfg
+
+
+@dataclass
+class Experiment:
+    name: str
+    title: str
+    variants: list[Variant]
+    after: Callable[..., dict[str, Any]] | None = None  # extra per-seed work (fig5's extension)
+
+
+def _fig6(quick_trials: int = 300) -> list[Variant]:
+    q = {"trials": quick_trials, "merge_every": 100}
+    return [
+        Variant("merge", "critical_maze", run={"merge_every": 500}, quick=q),
+        Variant("no-merge", "critical_maze", run={"merge_every": 0}, quick={**q, "merge_every": 0}),
+        Variant(
+            "faithful",
+            "critical_maze",
+            learner=dict(FAITHFUL),
+            run={"merge_every": 500},
+            quick=q,
+            note="every ambiguity read literally (README: Options)",
+        ),
+    ]
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    "fig5": Experiment(
+        "fig5",
+        "Open maze (Fig. 5)",
+        [
+            Variant("tdavq", "open_maze", run={"trials": 1000}, quick={"trials": 200}),
+        ],
+    ),
+    "fig6": Experiment("fig6", "Critical-region maze (Figs. 6-8)", _fig6()),
+    "grid-maze": Experiment(
+        "grid-maze",
+        "Uniform grid on the critical-region maze (Sec. 4.1)",
+        [
+            Variant(
+                "grid",
+                "critical_maze",
+                kind="grid",
+                run={"trials": 10000, "max_steps": 1000, "merge_every": 0},
+                quick={"trials": 40},
+            ),
+        ],
+    ),
+    "peg": Experiment(
+        "peg",
+        "Peg-in-hole (Figs. 10-12)",
+        [
+            Variant(
+                "tdavq",
+                "peg_in_hole",
+                run={"trials": 10000, "max_steps": 600},
+                quick={"trials": 300},
+            ),
+        ],
+    ),
+    "grid-peg": Experiment(
+        "grid-peg",
+        "Fixed grid on the peg-in-hole task (Sec. 5)",
+        [
+            Variant(
+                "grid",
+                "peg_in_hole",
+                kind="grid",
+                run={"trials": 10000, "max_steps": 600},
+                quick={"trials": 40},
+            ),
+        ],
+    ),
+}
+
+
+def summarize(cfg: run_config.RunConfig, res: list, agent: Any, wall: float) -> dict[str, Any]:
+    """Per-seed numbers from the per-trial results."""
+    ok = np.array([r.success for r in res], dtype=float)
+    steps = np.array([r.steps for r in res], dtype=float)
+    cells = np.array([r.cells for r in res])
+    last = ok[-100:]
+    win = np.convolve(ok, np.ones(100), "valid") / 100 if len(ok) >= 100 else np.zeros(0)
+    first90 = int(np.argmax(win >= SOLVED)) + 100 if (win >= SOLVED).any() else -1
+    succ_last = steps[-100:][last > 0]
+    return {
+        "trials": len(res),
+        "success_last100": float(last.mean()) if len(last) else 0.0,
+        "solved": bool(len(last) and last.mean() >= SOLVED),
+        "first_success": int(np.argmax(ok)) + 1 if ok.any() else -1,
+        "trial_90pct": first90,
+        "successes": int(ok.sum()),
+        "final_steps": float(np.median(succ_last)) if len(succ_last) else float("nan"),
+        "cells": int(agent.n_cells),
+        "max_cells": int(cells.max()) if len(cells) else 0,
+        "total_steps": int(steps.sum()),
+        "wall_s": wall,
+    }
+
+
+def run_one(exp_name: str, vi: int, seed: int, out: str, quick: bool) -> dict[str, Any]:
+    """One (variant, seed) run in a worker process."""
+    exp = EXPERIMENTS[exp_name]
+    v = exp.variants[vi]
+    cfg = v.config(quick)
+    d = Path(out) / v.name / f"seed{seed}"
+    t0 = time.perf_counter()
+    world = cfg.make_world()
+    try:
+        agent, res = train(
+            cfg, seed=seed, out=d, world=world, checkpoint_every=max(cfg.trials // 10, 1)
+        )
+        summary = summarize(cfg, res, agent, time.perf_counter() - t0)
+        summary.update(_maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
+        if exp.after:
+            summary.update(exp.after(cfg, agent, world, d, seed, quick))
+    finally:
+        world.close()
+    summary["wall_s"] = time.perf_counter() - t0
+    summary.update(variant=v.name, seed=seed, task=v.task, learner_kind=cfg.learner_kind)
+    (d / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def _maze_extras(cfg, agent, world) -> dict[str, Any]:
+    """Greedy policy from every start of the task's start region, and path lengths."""
+    task = cfg.make_task()
+    reached, lengths, visited = [], [], []
+    for st in world.starts:
+        ok, n, path = greedy_rollout(
+            world, task, agent, max_steps=4 * len(world.starts) + 200, options={"start": st}
+        )
+        reached.append(ok)
+        if ok:
+            lengths.append(n / max(world.shortest_path(st), 1))
+            visited.append(len({agent.cell_of(p) for p in path}))
+    return {
+        "greedy_reach": float(np.mean(reached)),
+        "greedy_stretch": float(np.median(lengths)) if lengths else float("nan"),
+        "cells_on_path": float(np.median(visited)) if visited else float("nan"),
+        "lattice_states": len(world._lattice_in((0.0, 0.0, world.width, world.height))),
+    }
+
+
+def _fig5_extension(cfg, agent, world, d: Path, seed: int, quick: bool) -> dict[str, Any]:
+    """Fig. 5b: 200 more trials started in the region whose greedy action fails."""
+    task = cfg.make_task()
+    every = world._lattice_in((0.0, 0.0, world.width, world.height))
+
+    def failed() -> list[tuple[float, float]]:
+        return [
+            p for p in every if not greedy_rollout(world, task, agent, 300, options={"start": p})[0]
+        ]
+
+    before = failed()
+    plot_partition(cfg, agent, world, d / "partition_1000.png", "after the first trials")
+    n_before = agent.n_cells
+    pool = before or every
+    rng = np.random.default_rng(seed + 1000)
+    extra = 50 if quick else 200
+    cw_before = {tuple(np.round(c, 9)) for c in agent.codewords}
+    agent, _ = train(
+        cfg,
+        seed=seed,
+        out=d / "extension",
+        trials=extra,
+        agent=agent,
+        world=world,
+        start_options=lambda i: {"start": pool[int(rng.integers(len(pool)))]},
+    )
+    new = [c / cfg.task.unit for c in agent.codewords if tuple(np.round(c, 9)) not in cw_before]
+    inside = sum(
+        any(abs(c[0] - p[0]) <= 0.5 and abs(c[1] - p[1]) <= 0.5 for p in before) for c in new
+    )
+    after = failed()
+    plot_partition(cfg, agent, world, d / "partition_extended.png", "after the extension")
+    return {
+        "failed_before": len(before),
+        "failed_after": len(after),
+        "failed_fixed": len([p for p in before if p not in set(after)]),
+        "new_codewords_in_failed": inside,
+        "cells_after_extension": agent.n_cells,
+        "cells_before_extension": n_before,
+        "extension_trials": extra,
+    }
+
+
+EXPERIMENTS["fig5"].after = _fig5_extension
+
+
+def plot_partition(cfg, agent, world, path: Path, title: str, n_paths: int = 3) -> None:
+    task = cfg.make_task()
+    paths = []
+    rng = np.random.default_rng(0)
+    starts = getattr(world, "starts", None)
+    for k in range(n_paths):
+        opts = {"start": starts[int(rng.integers(len(starts)))]} if starts else None
+        if not starts:
+            world.reset(seed=100 + k)
+        ok, _, p = greedy_rollout(world, task, agent, cfg.max_steps, options=opts)
+        paths.append(p)
+    plots.partition(agent, world, path, title, task.directions, cfg.task.unit, paths)
+
+
+def run_experiment(
+    name: str,
+    seeds: int,
+    out: str | os.PathLike[str],
+    jobs: int | None = None,
+    quick: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run every (variant, seed) of an experiment, then its figures. Returns the summaries."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r} (known: {', '.join(EXPERIMENTS)})")
+    exp = EXPERIMENTS[name]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = jobs or os.cpu_count() or 1
+    tasks = [(vi, s) for vi in range(len(exp.variants)) for s in range(seeds)]
+    results: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from .runner import Progress
+
+        bar = Progress(len(tasks), f"{name}")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        futs = {pool.submit(run_one, name, vi, s, str(out), quick): (vi, s) for vi, s in tasks}
+        for f in as_completed(futs):
+            r = f.result()
+            results.append(r)
+            if bar:
+                bar.update(
+                    len(results),
+                    f"{r['variant']} seed {r['seed']}: success "
+                    f"{r['success_last100']:.0%}, {r['cells']} cells",
+                    force=True,
+                )
+    results.sort(key=lambda r: (r["variant"], r["seed"]))
+    summary = {
+        "experiment": name,
+        "title": exp.title,
+        "seeds": seeds,
+        "quick": quick,
+        "wall_s": time.perf_counter() - t0,
+        "runs": results,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    figures(name, out, results, quick)
+    return summary
+
+
+def figures(name: str, out: Path, results: list[dict[str, Any]], quick: bool) -> list[Path]:
+    """The experiment's figures from what the runs wrote."""
+    exp = EXPERIMENTS[name]
+    by_var: dict[str, list[dict[str, np.ndarray]]] = {}
+    for r in results:
+        by_var.setdefault(r["variant"], []).append(
+            read_metrics(out / r["variant"] / f"seed{r['seed']}" / "metrics.csv")
+        )
+    made = []
+
+    def fig(fname: str, **kw: Any) -> None:
+        p = out / fname
+        plots.curves(path=p, **kw)
+        made.append(p)
+
+    steps = {v: [m["steps"] for m in ms] for v, ms in by_var.items()}
+    succ = {v: [m["success"] for m in ms] for v, ms in by_var.items()}
+    cells = {v: [m["cells"] for m in ms] for v, ms in by_var.items()}
+    if name == "fig6":
+        fig("fig7_cells.png", series=cells, title="Cells per trial (Fig. 7)", ylabel="cells")
+        fig(
+            "fig8_learning.png",
+            series=steps,
+            title="Learning curves (Fig. 8)",
+            ylabel="steps per trial (50-trial mean)",
+            window=50,
+            logy=True,
+        )
+    elif name in ("peg", "grid-peg"):
+        fig(
+            "fig11_steps.png",
+            series=steps,
+            window=200,
+            ylabel="steps (200-trial mean)",
+            title="Steps to insertion, 200-trial moving average (Fig. 11)",
+            hline=100,
+            hline_label="100 steps",
+        )
+        fig(
+            "fig12_success.png",
+            series=succ,
+            window=100,
+            ylabel="success rate",
+            title="Successful insertions over 100 trials (Fig. 12)",
+            hline=0.95,
+            hline_label="95 %",
+        )
+    else:
+        fig(
+            f"{name}_learning.png",
+            series=steps,
+            window=50,
+            logy=True,
+            title=f"{exp.title}: steps per trial",
+            ylabel="steps per trial (50-trial mean)",
+        )
+        fig(
+            f"{name}_success.png",
+            series=succ,
+            window=100,
+            ylabel="success rate",
+            title=f"{exp.title}: success over 100 trials",
+        )
+    # partitions of seed 0 of every TD-AVQ variant
+    for r in results:
+        if r["seed"] != 0 or r["learner_kind"] != "tdavq":
+            continue
+        v = next(v for v in exp.variants if v.name == r["variant"])
+        cfg = v.config(quick)
+        d = out / v.name / "seed0"
+        agent = load(d / "checkpoint.npz")
+        world = cfg.make_world()
+        try:
+            label = {"fig6": {"merge": "fig6a", "no-merge": "fig6b"}}.get(name, {}).get(
+                v.name, {"fig5": "fig5a", "peg": "fig10"}.get(name, name)
+            )
+            p = out / f"{label}_partition_{v.name}.png"
+            plot_partition(cfg, agent, world, p, f"{exp.title}, {v.name}")
+            made.append(p)
+        finally:
+            world.close()
+    if name == "fig5":
+        ext = out / "tdavq" / "seed0" / "partition_extended.png"
+        if ext.exists():
+            target = out / "fig5b_partition_extended.png"
+            target.write_bytes(ext.read_bytes())
+            made.append(target)
+    return made

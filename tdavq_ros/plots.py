@@ -1,0 +1,185 @@
+"""Figures (matplotlib, Agg): partitions, cell counts, learning curves, success rates.
+
+The partition figures take the world object only for its geometry (``walls``, ``goal``,
+``width``/``height`` for a maze; ``hole``/``W``/``H`` for the peg), by duck typing: nothing here
+imports the simulator.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import ListedColormap
+
+from .runner import moving_average
+
+ACTION_COLOURS = [
+    "#8dd3c7",
+    "#fdb462",
+    "#bebada",
+    "#fb8072",
+    "#80b1d3",
+    "#b3de69",
+    "#fccde5",
+    "#d9d9d9",
+]
+
+
+def _save(fig: Any, path: str | os.PathLike[str]) -> None:
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def partition(
+    agent: Any,
+    world: Any,
+    path: str | os.PathLike[str],
+    title: str,
+    directions: Sequence[tuple[float, float]],
+    unit: float,
+    paths: Sequence[Sequence[tuple[float, float]]] = (),
+    res: float = 0.1,
+) -> None:
+    """Voronoi cells (coloured by greedy action) with arrows, walls and sampled paths.
+
+    A maze is drawn over (x, y); the peg over its position plane at zero force/torque (the
+    paper's Fig. 10 projection): the cells are those of the 5-D codebook on that slice.
+    """
+    cw = np.asarray(agent.codewords)
+    q = np.asarray(agent.q)
+    greedy = q.argmax(axis=1)
+    peg = cw.shape[1] == 5
+    if peg:
+        x0, x1, y0, y1 = 0.0, world.W, -world.params.hole_depth, world.H
+    else:
+        x0, x1, y0, y1 = 0.0, world.width, 0.0, world.height
+    xs = np.arange(x0 + res / 2, x1, res)
+    ys = np.arange(y0 + res / 2, y1, res)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.zeros((gx.size, cw.shape[1]))
+    pts[:, 0], pts[:, 1] = gx.ravel() * unit, gy.ravel() * unit
+    labels = np.empty(gx.size, dtype=int)
+    for i in range(0, gx.size, 20000):  # nearest codeword per raster point, in chunks
+        labels[i : i + 20000] = (
+            [agent.cell_of(p) for p in pts[i : i + 20000]]
+            if len(cw) > 4000
+            else _nearest(agent, pts[i : i + 20000])
+        )
+    lab = labels.reshape(gx.shape)
+    fig, ax = plt.subplots(figsize=(max(5.0, (x1 - x0) / 5), max(3.5, (y1 - y0) / 5)))
+    cmap = ListedColormap(ACTION_COLOURS[: q.shape[1]])
+    ax.imshow(
+        greedy[lab],
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=q.shape[1] - 0.5,
+        interpolation="nearest",
+        alpha=0.9,
+    )
+    edges = (np.diff(lab, axis=0, prepend=lab[:1]) != 0) | (
+        np.diff(lab, axis=1, prepend=lab[:, :1]) != 0
+    )
+    ax.imshow(
+        np.ma.masked_where(~edges, edges),
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap=ListedColormap(["#333333"]),
+        interpolation="nearest",
+    )
+    if peg:
+        hl, hr = world.hole
+        d = world.params.hole_depth
+        ax.fill([x0, hl, hl, x0], [-d, -d, 0, 0], color="#444455")
+        ax.fill([hr, x1, x1, hr], [-d, -d, 0, 0], color="#444455")
+        shown = np.linalg.norm(cw[:, 2:] / np.asarray(agent.config.scale[2:]), axis=1) < 0.5
+    else:
+        for wx0, wy0, wx1, wy1 in world.walls:
+            ax.fill([wx0, wx1, wx1, wx0], [wy0, wy0, wy1, wy1], color="#444455")
+        g = world.goal
+        ax.add_patch(
+            plt.Rectangle((g[0], g[1]), g[2] - g[0], g[3] - g[1], fill=False, ec="green", lw=2)
+        )
+        shown = np.ones(len(cw), dtype=bool)
+    c = cw[shown, :2] / unit
+    d = np.array([directions[a] for a in greedy[shown]]) if shown.any() else np.zeros((0, 2))
+    ax.plot(c[:, 0], c[:, 1], "k.", ms=3)
+    if len(c):
+        ax.quiver(
+            c[:, 0],
+            c[:, 1],
+            d[:, 0],
+            d[:, 1],
+            angles="xy",
+            scale_units="xy",
+            scale=1.0 if not peg else 0.5,
+            width=0.004,
+            color="k",
+        )
+    for p in paths:
+        p = np.asarray(p) / unit
+        ax.plot(p[:, 0], p[:, 1], "-", color="#d62728", lw=1.6)
+        ax.plot(p[0, 0], p[0, 1], "o", color="#d62728", ms=5)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (units)")
+    ax.set_ylabel("y (units)")
+    ax.set_title(f"{title}: {len(cw)} cells")
+    _save(fig, path)
+
+
+def _nearest(agent: Any, pts: np.ndarray) -> np.ndarray:
+    cw = np.asarray(agent.codebook.codewords) if hasattr(agent, "codebook") else None
+    if cw is None:
+        return np.array([agent.cell_of(p) for p in pts])
+    s = pts / np.asarray(agent.config.scale)
+    d = (s**2).sum(1)[:, None] - 2 * s @ cw.T + (cw**2).sum(1)[None, :]
+    return d.argmin(axis=1)
+
+
+def curves(
+    series: dict[str, Sequence[np.ndarray]],
+    path: str | os.PathLike[str],
+    title: str,
+    ylabel: str,
+    window: int = 1,
+    hline: float | None = None,
+    hline_label: str = "",
+    logy: bool = False,
+) -> None:
+    """One line per seed (thin) and the median over seeds (thick), per variant."""
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for k, (name, runs) in enumerate(series.items()):
+        colour = f"C{k}"
+        runs = [moving_average(r, window) if window > 1 else np.asarray(r, float) for r in runs]
+        for r in runs:
+            ax.plot(np.arange(1, len(r) + 1), r, color=colour, lw=0.5, alpha=0.35)
+        n = min(len(r) for r in runs) if runs else 0
+        if n:
+            med = np.median(np.stack([r[:n] for r in runs]), axis=0)
+            ax.plot(
+                np.arange(1, n + 1),
+                med,
+                color=colour,
+                lw=2,
+                label=f"{name} (median of {len(runs)})",
+            )
+    if hline is not None:
+        ax.axhline(hline, color="k", ls="--", lw=1, label=hline_label)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    _save(fig, path)

@@ -1,0 +1,248 @@
+"""REPORT.md: one row per claim of the paper, the paper's number beside ours over seeds."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _stat(vals: list[float], fmt: str = "{:.0f}") -> str:
+    v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    if not v:
+        return "n/a"
+    med, lo, hi = np.median(v), min(v), max(v)
+    if lo == hi:
+        return fmt.format(med)
+    return f"{fmt.format(med)} ({fmt.format(lo)}–{fmt.format(hi)})"
+
+
+def _runs(summary: dict[str, Any] | None, variant: str) -> list[dict[str, Any]]:
+    if not summary:
+        return []
+    return [r for r in summary["runs"] if r["variant"] == variant]
+
+
+def _solved(runs: list[dict[str, Any]]) -> str:
+    return f"{sum(r['solved'] for r in runs)}/{len(runs)}" if runs else "n/a"
+
+
+def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]]:
+    """(claim, paper, ours, verdict) rows from the experiments' summary.json contents."""
+    out: list[tuple[str, str, str, str]] = []
+    f5 = _runs(summaries.get("fig5"), "tdavq")
+    if f5:
+        cells = [r["cells_before_extension"] for r in f5]
+        out.append(
+            (
+                "Open maze: cells after the first trials (Fig. 5a)",
+                "22",
+                _stat(cells),
+                "close" if np.median(cells) <= 44 else "more cells",
+            )
+        )
+        reach = [100 * r["greedy_reach"] for r in f5]
+        out.append(
+            (
+                "Open maze: greedy policy reaches the goal from the starts",
+                "almost everywhere",
+                _stat(reach, "{:.0f} %"),
+                "yes" if np.median(reach) >= 80 else "no",
+            )
+        )
+        out.append(
+            (
+                "Open maze: states of a full-resolution grid",
+                "> 100",
+                _stat([r["lattice_states"] for r in f5]),
+                "same",
+            )
+        )
+        fb = [r["failed_before"] for r in f5]
+        fixed = [r["failed_fixed"] for r in f5]
+        newc = [r["new_codewords_in_failed"] for r in f5]
+        with_fail = [r for r in f5 if r["failed_before"] > 0]
+        out.append(
+            (
+                "Open maze: extra trials from the failed region (Fig. 5b)",
+                "a new codeword inside it; then it leads to the goal",
+                f"failed starts before {_stat(fb)}, fixed {_stat(fixed)}, new codewords "
+                f"inside {_stat(newc)}; {len(with_fail)}/{len(f5)} seeds had a failed "
+                "region",
+                "see note"
+                if not with_fail
+                else (
+                    "yes"
+                    if sum(r["failed_after"] for r in with_fail)
+                    < sum(r["failed_before"] for r in with_fail)
+                    else "no"
+                ),
+            )
+        )
+    for variant, label in (
+        ("merge", "with merging"),
+        ("no-merge", "without merging"),
+        ("faithful", "paper-faithful reading"),
+    ):
+        runs = _runs(summaries.get("fig6"), variant)
+        if not runs:
+            continue
+        paper_cells = {"merge": "just over 90", "no-merge": "204"}.get(variant, "–")
+        out.append(
+            (
+                f"Critical maze {label}: cells after 5000 trials (Figs. 6, 7)",
+                paper_cells,
+                _stat([r["cells"] for r in runs]),
+                "",
+            )
+        )
+        out.append(
+            (
+                f"Critical maze {label}: seeds solved (≥ 90 % over last 100)",
+                "solved" if variant != "faithful" else "–",
+                _solved(runs),
+                "yes" if sum(r["solved"] for r in runs) >= 0.8 * len(runs) else "no",
+            )
+        )
+        stretch = [r["greedy_stretch"] for r in runs if not math.isnan(r["greedy_stretch"])]
+        out.append(
+            (
+                f"Critical maze {label}: greedy path / shortest path",
+                "≤ 1.25 (target)",
+                _stat(stretch, "{:.2f}"),
+                "yes" if stretch and np.median(stretch) <= 1.25 else "no",
+            )
+        )
+        if variant == "merge":
+            out.append(
+                (
+                    "Critical maze: cells visited on the greedy path",
+                    "about 15",
+                    _stat([r["cells_on_path"] for r in runs]),
+                    "",
+                )
+            )
+            out.append(
+                (
+                    "Critical maze: peak cells before merging brings them down (Fig. 7)",
+                    "about 200",
+                    _stat([r["max_cells"] for r in runs]),
+                    "",
+                )
+            )
+    m, n = _runs(summaries.get("fig6"), "merge"), _runs(summaries.get("fig6"), "no-merge")
+    if m and n:
+        pairs = [(a["cells"], b["cells"]) for a in m for b in n if a["seed"] == b["seed"]]
+        never_more = all(a <= b for a, b in pairs)
+        out.append(
+            (
+                "Critical maze: merging never leaves more cells than no merging",
+                "yes",
+                f"{sum(a <= b for a, b in pairs)}/{len(pairs)} seeds",
+                "yes" if never_more else "no",
+            )
+        )
+        sm = np.median([r["success_last100"] for r in m])
+        sn = np.median([r["success_last100"] for r in n])
+        out.append(
+            (
+                "Critical maze: merging and no merging learn equally well (Fig. 8)",
+                "equally well",
+                f"success over last 100: {sm:.0%} vs {sn:.0%}",
+                "yes" if abs(sm - sn) <= 0.05 else "no",
+            )
+        )
+    g = _runs(summaries.get("grid-maze"), "grid")
+    if g:
+        out.append(("Uniform grid on the critical maze: states", "about 1500", "1500", "same"))
+        out.append(
+            (
+                "Uniform grid: reaches the goal in 10,000 trials of ≤ 1000 steps",
+                "never",
+                f"first success at trial {_stat([r['first_success'] for r in g])}; "
+                f"{_stat([r['successes'] for r in g])} successes; solved {_solved(g)}",
+                "differs" if any(r["successes"] for r in g) else "same",
+            )
+        )
+    p = _runs(summaries.get("peg"), "tdavq")
+    if p:
+        out.append(
+            (
+                "Peg-in-hole: success over the last 100 trials (Fig. 12)",
+                "> 95 %",
+                _stat([100 * r["success_last100"] for r in p], "{:.0f} %"),
+                "yes" if np.median([r["success_last100"] for r in p]) > 0.95 else "no",
+            )
+        )
+        out.append(
+            (
+                "Peg-in-hole: steps to insertion at the end (Fig. 11)",
+                "< 100",
+                _stat([r["final_steps"] for r in p]),
+                "yes" if np.nanmedian([r["final_steps"] for r in p]) < 100 else "no",
+            )
+        )
+        out.append(
+            (
+                "Peg-in-hole: trial at which 100-trial success first reaches 90 %",
+                "about 8000",
+                _stat([r["trial_90pct"] for r in p]),
+                "",
+            )
+        )
+        out.append(("Peg-in-hole: cells", "–", _stat([r["cells"] for r in p]), ""))
+    gp = _runs(summaries.get("grid-peg"), "grid")
+    if gp:
+        out.append(("Fixed grid on peg-in-hole: states", "> 19,000", "19,456", "same"))
+        out.append(
+            (
+                "Fixed grid on peg-in-hole: successful insertions in 10,000 trials",
+                "none",
+                f"{_stat([r['successes'] for r in gp])} successes, solved {_solved(gp)}",
+                "same" if not any(r["solved"] for r in gp) else "differs",
+            )
+        )
+    return out
+
+
+def write(
+    out: Path, summaries: dict[str, dict[str, Any]], wall_s: float, seeds: int, quick: bool
+) -> Path:
+    """Write REPORT.md with the table and the figures beside it."""
+    mode = " (quick mode: fewer trials, numbers not comparable)" if quick else ""
+    lines = [
+        "# TD-AVQ reproduction report",
+        "",
+        f"Seeds: {seeds}{mode}. Wall time: {wall_s / 60:.1f} min. "
+        "Ours: median (min–max) over seeds.",
+        "",
+        "| claim | paper | ours | agrees? |",
+        "|---|---|---|---|",
+    ]
+    for claim, paper, ours, verdict in rows(summaries):
+        lines.append(f"| {claim} | {paper} | {ours} | {verdict} |")
+    lines += ["", "## Figures", ""]
+    for name in summaries:
+        for png in sorted((out / name).glob("*.png")):
+            lines.append(f"![{name}: {png.stem}]({name}/{png.name})")
+    lines += ["", "## Per experiment", ""]
+    for name, s in summaries.items():
+        lines.append(
+            f"- **{s['title']}** ({name}): {len(s['runs'])} runs, "
+            f"{s['wall_s'] / 60:.1f} min; per-seed numbers in `{name}/summary.json`."
+        )
+    path = out / "REPORT.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def load_summaries(out: Path, names: list[str]) -> dict[str, dict[str, Any]]:
+    res = {}
+    for n in names:
+        f = out / n / "summary.json"
+        if f.exists():
+            res[n] = json.loads(f.read_text())
+    return res

@@ -1,0 +1,131 @@
+"""Task definitions: observations in, the learner's state, reward and terminal condition out.
+
+No simulator import: a task sees only what the topic contract carries (pose in metres, range
+ring, wrench in N and N m), so the same object runs in the headless runner and in the ROS planner
+on a real robot's messages. It never reads a world's private facts.
+
+Rewards (the paper: "there would not be any significant reward except hitting the goal line",
+and cells gather along walls and barriers):
+- reaching the goal (maze: the pose inside the goal region; peg: the tip ``insert_depth`` below
+  the surface) gives ``goal_reward`` and ends the trial;
+- a blocked move (the pose moved less than half the commanded step: a wall, the barrier, the
+  surface, a workspace limit) costs ``bump_penalty``. This is the only other non-zero reward; it
+  is what makes accReward leave zero inside a cell, so codewords are appended along walls and
+  barriers, where the paper's figures show them;
+- every other step gives ``step_reward`` (0 by default: the discount alone favours short paths).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+Obs = dict[str, np.ndarray]
+
+#: Unit direction (x, y) of each action, per task kind (REP 103: x east/right, y north/up).
+COMPASS = ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0))  # N, E, S, W
+EIGHT = tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8))
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """Parameters of a task; ``from_dict`` refuses unknown keys."""
+
+    kind: str = "maze"  # maze | peg
+    unit: float = 0.5  # metres per world unit (state scaling: one unit = one metric unit)
+    step: float = 1.0  # units the robot is commanded to move per action
+    goal: tuple[float, ...] = (10.0, 8.0, 12.0, 10.0)  # maze goal region, units
+    insert_depth: float = 4.0  # peg: units below the surface that count as inserted
+    goal_reward: float = 1.0
+    bump_penalty: float = -0.5
+    step_reward: float = 0.0
+    force_scale: float = 5.0  # peg: N per metric unit of Fx, Fy
+    torque_scale: float = 0.1  # peg: N m per metric unit of Mz
+    extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.extra:
+            raise ValueError(f"unknown task parameter(s): {', '.join(sorted(self.extra))}")
+        if self.kind not in ("maze", "peg"):
+            raise ValueError(f"task kind must be maze or peg, got {self.kind!r}")
+        for name in ("unit", "step", "force_scale", "torque_scale", "insert_depth"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"task {name} must be a finite number > 0, got {v!r}")
+        for name in ("goal_reward", "bump_penalty", "step_reward"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f"task {name} must be a finite number, got {v!r}")
+        if self.kind == "maze" and (
+            len(self.goal) != 4 or not (self.goal[2] > self.goal[0] and self.goal[3] > self.goal[1])
+        ):
+            raise ValueError(
+                f"task goal must be [x0, y0, x1, y1] with x1 > x0, y1 > y0: {list(self.goal)}"
+            )
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TaskParams:
+        known = {f.name for f in dataclasses.fields(cls)} - {"extra"}
+        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in known}
+        return cls(**kw, extra={k: v for k, v in d.items() if k not in known})
+
+
+class Task:
+    """State, reward and terminal rule of one task, computed from observations alone."""
+
+    def __init__(self, params: TaskParams) -> None:
+        self.params = params
+        p = params
+        if p.kind == "maze":
+            self.needs = ("pose",)
+            self.dim, self.n_actions, self.directions = 2, 4, COMPASS
+            self.scale = (p.unit, p.unit)
+            self.action_names = ("N", "E", "S", "W")
+        else:
+            self.needs = ("pose", "wrench")
+            self.dim, self.n_actions, self.directions = 5, 8, EIGHT
+            self.scale = (p.unit, p.unit, p.force_scale, p.force_scale, p.torque_scale)
+            self.action_names = tuple(f"{45 * k}°" for k in range(8))
+        self._goal_m = tuple(v * p.unit for v in p.goal)
+        self._half_step_m2 = (0.5 * p.step * p.unit) ** 2
+        self._insert_m = p.insert_depth * p.unit
+        self._prev = (0.0, 0.0)
+
+    def state(self, obs: Obs) -> np.ndarray:
+        """The learner's state vector in SI units (scaling is the learner's ``scale``)."""
+        pose = obs["pose"]
+        if self.params.kind == "maze":
+            return np.array([float(pose[0]), float(pose[1])])
+        w = obs["wrench"]
+        return np.array([float(pose[0]), float(pose[1]), float(w[0]), float(w[1]), float(w[2])])
+
+    def reset(self, obs: Obs) -> np.ndarray:
+        """Start of a trial: remember the pose, return the first state."""
+        self._prev = (float(obs["pose"][0]), float(obs["pose"][1]))
+        return self.state(obs)
+
+    def goal_reached(self, obs: Obs) -> bool:
+        x, y = float(obs["pose"][0]), float(obs["pose"][1])
+        if self.params.kind == "maze":
+            g = self._goal_m
+            return g[0] <= x <= g[2] and g[1] <= y <= g[3]
+        return -y >= self._insert_m
+
+    def step(self, obs: Obs) -> tuple[np.ndarray, float, bool, bool]:
+        """After an action: (state, reward, terminal, bumped)."""
+        x, y = float(obs["pose"][0]), float(obs["pose"][1])
+        px, py = self._prev
+        self._prev = (x, y)
+        bumped = (x - px) ** 2 + (y - py) ** 2 < self._half_step_m2
+        p = self.params
+        if self.goal_reached(obs):
+            return self.state(obs), p.goal_reward, True, bumped
+        return self.state(obs), (p.bump_penalty if bumped else p.step_reward), False, bumped
+
+    def command(self, action: int) -> tuple[float, float]:
+        """The unit direction (x, y) of an action, for cmd_vel."""
+        return self.directions[action]

@@ -1,0 +1,136 @@
+"""Headless training, tasks, experiments and the report, end to end."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdavq_ros import run_config
+from tdavq_ros.core import load
+from tdavq_ros.experiments import EXPERIMENTS, run_experiment
+from tdavq_ros.report import load_summaries, write
+from tdavq_ros.runner import greedy_rollout, train
+from tdavq_ros.tasks import Task, TaskParams
+
+BIN = Path(sys.executable).parent
+
+
+def test_seeded_short_open_maze_run_reaches_the_goal(tmp_path):
+    cfg = run_config.load("open_maze").with_learner(epsilon_decay_trials=150)
+    agent, res = train(cfg, seed=3, trials=200, out=tmp_path)
+    assert np.mean([r.success for r in res[-50:]]) >= 0.9
+    assert 5 <= agent.n_cells <= 80  # a few tens of cells, not a full grid (108)
+    world = cfg.make_world()
+    try:
+        reached = [
+            greedy_rollout(world, cfg.make_task(), agent, 200, options={"start": s})[0]
+            for s in world.starts
+        ]
+    finally:
+        world.close()
+    assert np.mean(reached) >= 0.8  # the greedy policy reaches the goal from most starts
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert len(rows) == 200 and set(rows[0]) >= {"trial", "steps", "return", "success", "cells"}
+    assert load(tmp_path / "checkpoint.npz").trial == 200
+
+
+def test_train_resumes_from_checkpoint(tmp_path):
+    cfg = run_config.load("open_maze")
+    a, _ = train(cfg, seed=0, trials=30, out=tmp_path)
+    b = load(tmp_path / "checkpoint.npz")
+    b, res = train(cfg, seed=0, trials=20, out=tmp_path, agent=b)
+    assert b.trial == 50 and res[0].trial == 31
+    assert len(list(csv.DictReader(open(tmp_path / "metrics.csv")))) == 50
+
+
+def test_task_rules_from_observations_only():
+    t = Task(TaskParams(kind="maze", unit=0.5, goal=(10, 8, 12, 10), bump_penalty=-0.5))
+    t.reset({"pose": np.array([1.0, 1.0])})
+    x, g, done, bumped = t.step({"pose": np.array([1.0, 1.0])})  # did not move: a bump
+    assert bumped and g == -0.5 and not done and x.tolist() == [1.0, 1.0]
+    x, g, done, bumped = t.step({"pose": np.array([1.5, 1.0])})  # moved one unit (0.5 m)
+    assert not bumped and g == 0.0
+    x, g, done, bumped = t.step({"pose": np.array([5.5, 4.5])})  # (11, 9) units: in the goal
+    assert done and g == 1.0
+    peg = Task(TaskParams(kind="peg", unit=0.005, insert_depth=4.0))
+    obs = {"pose": np.array([0.16, -0.021]), "wrench": np.array([1.0, 2.0, 0.1])}
+    peg.reset({"pose": np.array([0.16, -0.015]), "wrench": np.zeros(3)})
+    x, g, done, bumped = peg.step(obs)
+    assert done and x.tolist() == [0.16, -0.021, 1.0, 2.0, 0.1]
+    assert peg.scale == (0.005, 0.005, 5.0, 5.0, 0.1) and peg.n_actions == 8
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "task.yaml"
+    p.write_text(text)
+    return p
+
+
+BASE = Path(run_config.config_dir() / "open_maze.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (("chi: 0.4", "chii: 0.4"), "chii"),
+        (("alpha: 0.2", "alpha: fast"), "alpha"),
+        (("trials: 1000", "trials: -5"), "run.trials"),
+        (("bump_penalty: -0.5", "bump_penalty: [1]"), "bump_penalty"),
+        (("kind: tdavq", "kind: cnn"), "learner.kind"),
+    ],
+)
+def test_bad_config_names_the_key(tmp_path, change, match):
+    p = _write(tmp_path, BASE.replace(*change))
+    with pytest.raises(ValueError, match=match):
+        run_config.load(p)
+    r = subprocess.run(
+        [str(BIN / "tdavq"), "train", str(p), "--trials", "1"], capture_output=True, text=True
+    )
+    assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
+
+
+def test_missing_config_file_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"nope\.yaml"):
+        run_config.load(tmp_path / "nope.yaml")
+    with pytest.raises(FileNotFoundError, match="built-in"):
+        run_config.load("no_such_task")
+
+
+def test_task_and_world_sections_agree():
+    """The planner's task copy of the geometry must match the sim's (one truth per file)."""
+    import yaml
+
+    for name in ("open_maze", "critical_maze", "peg_in_hole"):
+        doc = yaml.safe_load((run_config.config_dir() / f"{name}.yaml").read_text())
+        sim = doc["tdavq_sim"]["ros__parameters"]
+        task = doc["tdavq_planner"]["ros__parameters"]["task"]
+        assert task["unit"] == sim["unit"] and task["step"] == sim["step"], name
+        if "goal" in task:
+            assert task["goal"] == sim["goal"], name
+        if "insert_depth" in task:
+            assert task["insert_depth"] == sim["insert_depth"], name
+
+
+def test_every_experiment_quick_smoke_writes_csv_figures_and_report(tmp_path):
+    summaries = {}
+    for name in EXPERIMENTS:
+        s = run_experiment(name, 1, tmp_path / name, jobs=2, quick=True, progress=False)
+        summaries[name] = s
+        for r in s["runs"]:
+            d = tmp_path / name / r["variant"] / "seed0"
+            assert (d / "metrics.csv").stat().st_size > 0 and (d / "checkpoint.npz").exists()
+        assert list((tmp_path / name).glob("*.png")), name
+    rep = write(tmp_path, load_summaries(tmp_path, list(EXPERIMENTS)), 1.0, 1, True)
+    text = rep.read_text()
+    for claim in (
+        "Open maze: cells",
+        "Critical maze with merging",
+        "Uniform grid",
+        "Peg-in-hole: success",
+        "Fixed grid on peg-in-hole",
+    ):
+        assert claim in text
+    assert text.count("![") >= 10
