@@ -6,7 +6,6 @@ tdavq_sim:
     world: critical_maze
     unit: 0.5
     size: [50.0, 30.0]
-    walls: []
     barrier_y: 14.0
     barrier_thickness: 1.0
     opening: [40.0, 41.0]

@@ -1,13 +1,264 @@
-"""The `sim` ROS 2 executable (filled by issue 5)."""
+"""The ``tdavq_sim`` node: a PyBullet world behind the planner's topic contract.
+
+Publishes ``pose`` (PoseStamped), ``range`` (LaserScan, mazes) and ``wrench`` (WrenchStamped, peg)
+in SI units; consumes ``cmd_vel`` (TwistStamped, or Twist with ``stamped: false``), mapping the
+velocity's direction to the nearest of the world's actions (a zero velocity holds still); stops
+when commands go stale (``cmd_timeout``), as real drivers do; offers ``~/reset``.
+
+Two clocks (``mode``):
+- ``realtime``: a wall-clock timer at ``rate`` Hz takes one world step per tick with the latest
+  fresh command.
+- ``lockstep``: the sim owns time. It publishes ``/clock``; every command stamped with the
+  current time takes one world step (zero: none) and advances the clock by ``1 / rate``, then the
+  new observation and the new time are published. If no command comes for ``idle_advance`` wall
+  seconds (start-up, a reset in progress), time advances with the robot holding still. The
+  planner runs with ``use_sim_time`` and its ``control_rate`` equal to ``rate``: one physics step
+  per control tick, no observation missed, as fast as messages go.
+"""
 
 from __future__ import annotations
 
+import math
 import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+from std_srvs.srv import Trigger
+
+from tdavq_ros import ros_io
+from tdavq_ros.run_config import config_dir
+
+from .params import SIM_NODE, WorldParams, read_section
+from .worlds import MazeWorld, make_world
+
+NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
+    "task_file": (
+        "",
+        "task parameter file whose tdavq_sim section describes the world; empty "
+        "= the installed open_maze.yaml",
+        None,
+        None,
+    ),
+    "mode": ("realtime", "realtime (wall-clock steps) or lockstep (publishes /clock)", None, None),
+    "rate": (
+        10.0,
+        "world steps per second (lockstep: the clock advances 1/rate per step)",
+        0.1,
+        10000.0,
+    ),
+    "cmd_timeout": (0.5, "s: a command older than this is ignored (the robot stops)", 0.0, 3600.0),
+    "idle_advance": (
+        0.05,
+        "lockstep: advance the clock after this many wall seconds without a command",
+        0.001,
+        60.0,
+    ),
+    "stamped": (True, "expect geometry_msgs/TwistStamped on cmd_vel (false: Twist)", None, None),
+    "frame_id": ("map", "frame of the published pose and wrench", None, None),
+    "seed": (
+        0,
+        "seed of the first reset (later resets continue the same random stream)",
+        0,
+        2**31 - 1,
+    ),
+}
+
+
+class Sim(Node):
+    def __init__(self) -> None:
+        super().__init__("tdavq_sim")
+        self.p, wp = self._declare()
+        self.lockstep = self.p["mode"] == "lockstep"
+        self.world = make_world(wp)
+        self.is_maze = isinstance(self.world, MazeWorld)
+        self.dirs = (
+            self.world.dirs
+            if not self.is_maze
+            else [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0)]
+        )
+        self.dt = 1.0 / self.p["rate"]
+        self.tick = 0  # lock-step steps taken; time = 1 s + tick / rate (no float drift)
+        self.t = 1.0  # lock-step sim time (s); starts at 1 s, ROS treats 0 as "unset"
+        self.cmd: tuple[float, float] = (0.0, 0.0)
+        self.cmd_wall = -1e9
+        self.last_cmd_wall = time.monotonic()
+        self.steps = 0
+        qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
+        log = self.get_logger()
+
+        def pub(mtype: Any, topic: str, q: Any) -> Any:
+            return self.create_publisher(
+                mtype, topic, q, event_callbacks=ros_io.warn_only_pub(log, topic)
+            )
+
+        self.pose_pub = pub(PoseStamped, "pose", qos)
+        self.range_pub = pub(LaserScan, "range", qos) if self.is_maze else None
+        self.wrench_pub = None if self.is_maze else pub(WrenchStamped, "wrench", qos)
+        self.clock_pub = (
+            self.create_publisher(
+                Clock, "/clock", ros_io.LOCKSTEP_QOS, event_callbacks=ros_io.quiet_pub()
+            )
+            if self.lockstep
+            else None
+        )
+        mtype = TwistStamped if self.p["stamped"] else Twist
+        self.create_subscription(
+            mtype,
+            "cmd_vel",
+            self._on_cmd,
+            ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.COMMAND_QOS,
+            event_callbacks=ros_io.warn_only_sub(log, "cmd_vel"),
+        )
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.obs, _ = self.world.reset(seed=self.p["seed"])
+        if self.lockstep:
+            self.create_timer(
+                self.p["idle_advance"] / 2,
+                self._idle,
+                clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME),
+            )
+            self._publish_clock()
+        else:
+            self.create_timer(self.dt, self._realtime_tick)
+        self._publish_obs()
+        self.get_logger().info(
+            f"{wp.world} ({self.p['task_file'] or 'default'}), "
+            f"{self.p['mode']} at {self.p['rate']} Hz"
+        )
+
+    def _declare(self) -> tuple[dict[str, Any], WorldParams]:
+        p: dict[str, Any] = {}
+        for name, (default, doc, lo, hi) in NODE_PARAMS.items():
+            p[name] = self.declare_parameter(
+                name, default, ros_io.descriptor(name, doc, default, lo, hi)
+            ).value
+        if p["mode"] not in ("realtime", "lockstep"):
+            raise ValueError(f"mode must be realtime or lockstep, got {p['mode']!r}")
+        path = Path(p["task_file"]) if p["task_file"] else config_dir() / "open_maze.yaml"
+        defaults = read_section(path, SIM_NODE)
+        values = {}
+        for key, default in defaults.items():
+            if key in NODE_PARAMS:
+                continue
+            v = self.declare_parameter(
+                key,
+                default,
+                ros_io.descriptor(key, f"world parameter {key} (README: Worlds)", default),
+            ).value
+            values[key] = list(v) if isinstance(v, (list, tuple)) else v
+        values["max_steps"] = 2**31 - 1  # trials are the planner's business
+        return p, WorldParams.from_dict(values)
+
+    # -- time ----------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.t if self.lockstep else self.get_clock().now().nanoseconds * 1e-9
+
+    def _publish_clock(self) -> None:
+        self.clock_pub.publish(Clock(clock=ros_io.s_to_stamp(self.t)))
+
+    # -- commands ------------------------------------------------------------------------------
+    def _on_cmd(self, msg: Any) -> None:
+        tw = msg.twist if self.p["stamped"] else msg
+        self.cmd = (tw.linear.x, tw.linear.y)
+        self.cmd_wall = time.monotonic()
+        if not self.lockstep:
+            return
+        if self.p["stamped"] and abs(ros_io.stamp_to_s(msg.header.stamp) - self.t) > 1e-6:
+            return  # a command for another tick (late or duplicate): not this step's
+        self.last_cmd_wall = self.cmd_wall
+        self._advance()
+
+    def _action(self) -> int:
+        vx, vy = self.cmd
+        if math.hypot(vx, vy) < 1e-9:
+            return -1
+        return max(range(len(self.dirs)), key=lambda a: vx * self.dirs[a][0] + vy * self.dirs[a][1])
+
+    def _advance(self) -> None:
+        a = self._action()
+        if a >= 0:
+            self.obs = self.world.step(a)[0]
+            self.steps += 1
+        self.tick += 1
+        self.t = 1.0 + self.tick * self.dt
+        self._publish_obs()
+        self._publish_clock()
+
+    def _idle(self) -> None:
+        if time.monotonic() - self.last_cmd_wall > self.p["idle_advance"]:
+            self.last_cmd_wall = time.monotonic()
+            self.cmd = (0.0, 0.0)
+            self._advance()
+
+    def _realtime_tick(self) -> None:
+        if time.monotonic() - self.cmd_wall > self.p["cmd_timeout"]:
+            self.cmd = (0.0, 0.0)  # stale: stop, as real drivers do
+        a = self._action()
+        if a >= 0:
+            self.obs = self.world.step(a)[0]
+            self.steps += 1
+        self._publish_obs()
+
+    # -- outputs -------------------------------------------------------------------------------
+    def _publish_obs(self) -> None:
+        stamp = ros_io.s_to_stamp(self._now())
+        frame = self.p["frame_id"]
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, frame
+        pose.pose.position.x, pose.pose.position.y = (float(v) for v in self.obs["pose"])
+        pose.pose.orientation.w = 1.0
+        if self.range_pub is not None and self.range_pub.get_subscription_count():
+            scan = LaserScan()
+            scan.header.stamp, scan.header.frame_id = stamp, frame
+            n = len(self.obs["ranges"])
+            scan.angle_min, scan.angle_increment = 0.0, 2 * math.pi / max(n, 1)
+            scan.angle_max = scan.angle_increment * (n - 1)
+            scan.range_min = 0.0
+            scan.range_max = float(self.world.params.beam_range * self.world.unit)
+            scan.ranges = [float(v) for v in self.obs["ranges"]]
+            self.range_pub.publish(scan)
+        if self.wrench_pub is not None:
+            w = WrenchStamped()
+            w.header.stamp, w.header.frame_id = stamp, frame
+            fx, fy, mz = (float(v) for v in self.obs["wrench"])
+            w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z = fx, fy, mz
+            self.wrench_pub.publish(w)
+        self.pose_pub.publish(pose)  # last: the planner's tick waits for the pose
+
+    def _on_reset(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        self.obs, _ = self.world.reset()
+        self.cmd = (0.0, 0.0)
+        self._publish_obs()
+        resp.success = True
+        x, y = (float(v) for v in self.obs["pose"])
+        resp.message = f"new trial at ({x:.3f}, {y:.3f}) m, t = {self._now():.3f} s"
+        return resp
 
 
 def main(args: list[str] | None = None) -> int:
-    print("sim: not implemented in this build yet (tracked as issue 5)", file=sys.stderr)
-    return 2
+    rclpy.init(args=args)
+    try:
+        node = Sim()
+    except (ValueError, FileNotFoundError) as e:
+        print(f"tdavq_sim: invalid parameter: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.world.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":

@@ -5,19 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-
-
-def _not_yet(name: str, issue: int) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        print(
-            f"tdavq {name}: not implemented in this build yet (tracked as issue {issue})",
-            file=sys.stderr,
-        )
-        return 2
-
-    return run
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -75,13 +64,19 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _analyze(args: argparse.Namespace) -> int:
+    from .analysis import analyze
+
+    out = analyze(args.bag, args.out)
+    print((out / "summary.md").read_text())
+    print(f"figures and summary in {out}/")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
-    """Headless stand-in until the ROS nodes land: train the default task, show the result."""
-    args.config = args.task
-    args.seed = 0
-    args.resume = None
-    args.out = args.out or f"runs/demo-{args.task}"
-    return _train(args)
+    from .demo import run_demo
+
+    return run_demo(args.task, args.trials, args.out, record=not args.no_record)
 
 
 def _experiment(args: argparse.Namespace) -> int:
@@ -152,12 +147,18 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("analyze", help="figures and a summary from a recorded rosbag")
     a.add_argument("bag", help="rosbag2 directory")
     a.add_argument("--out", default=None, help="output folder (default: <bag>_analysis)")
-    a.set_defaults(run=_not_yet("analyze", 6))
+    a.set_defaults(run=_analyze)
 
     d = sub.add_parser("demo", help="the main job: sim + planner as ROS processes")
     d.add_argument("--task", default="open_maze", help="task name (default: open_maze)")
-    d.add_argument("--trials", type=int, default=None, help="number of trials")
-    d.add_argument("--out", default=None, help="output folder")
+    d.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        help="number of trials (default: 600 open maze, 2000 critical maze, 1500 peg)",
+    )
+    d.add_argument("--out", default=None, help="output folder (default: runs/demo-<task>-...)")
+    d.add_argument("--no-record", action="store_true", help="do not record a bag")
     d.set_defaults(run=_demo)
     return p
 

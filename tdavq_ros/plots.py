@@ -53,35 +53,74 @@ def partition(
     paper's Fig. 10 projection): the cells are those of the 5-D codebook on that slice.
     """
     cw = np.asarray(agent.codewords)
-    q = np.asarray(agent.q)
-    greedy = q.argmax(axis=1)
-    peg = cw.shape[1] == 5
-    if peg:
-        x0, x1, y0, y1 = 0.0, world.W, -world.params.hole_depth, world.H
+    if cw.shape[1] == 5:
+        bounds = (0.0, world.W, -world.params.hole_depth, world.H)
     else:
-        x0, x1, y0, y1 = 0.0, world.width, 0.0, world.height
+        bounds = (0.0, world.width, 0.0, world.height)
+    partition_arrays(
+        cw,
+        np.asarray(agent.q),
+        agent.config.scale,
+        directions,
+        unit,
+        path,
+        title,
+        paths,
+        bounds,
+        world,
+        res,
+    )
+
+
+def partition_arrays(
+    cw: np.ndarray,
+    q: np.ndarray,
+    scale: Sequence[float],
+    directions: Sequence[tuple[float, float]],
+    unit: float,
+    path: str | os.PathLike[str],
+    title: str,
+    paths: Sequence[Sequence[tuple[float, float]]] = (),
+    bounds: tuple[float, float, float, float] | None = None,
+    world: Any = None,
+    res: float = 0.1,
+) -> None:
+    """The partition figure from arrays (codewords in SI, Q), e.g. a recorded snapshot.
+
+    ``bounds`` (x0, x1, y0, y1) in world units; without it, the codewords' and paths' extent.
+    ``world`` (optional) adds walls, goal or hole.
+    """
+    greedy = q.argmax(axis=1)
+    sc = np.asarray(scale, dtype=float)
+    if bounds is None:
+        pts_xy = np.vstack([cw[:, :2]] + [np.asarray(p) for p in paths if len(p)]) / unit
+        lo, hi = pts_xy.min(axis=0) - 1.0, pts_xy.max(axis=0) + 1.0
+        bounds = (lo[0], hi[0], lo[1], hi[1])
+        res = max(res, (hi - lo).max() / 400)
+    x0, x1, y0, y1 = bounds
     xs = np.arange(x0 + res / 2, x1, res)
     ys = np.arange(y0 + res / 2, y1, res)
     gx, gy = np.meshgrid(xs, ys)
-    pts = np.zeros((gx.size, cw.shape[1]))
-    pts[:, 0], pts[:, 1] = gx.ravel() * unit, gy.ravel() * unit
-    labels = np.empty(gx.size, dtype=int)
-    for i in range(0, gx.size, 20000):  # nearest codeword per raster point, in chunks
-        labels[i : i + 20000] = (
-            [agent.cell_of(p) for p in pts[i : i + 20000]]
-            if len(cw) > 4000
-            else _nearest(agent, pts[i : i + 20000])
-        )
-    lab = labels.reshape(gx.shape)
+    cws = cw / sc
+    lab = np.empty(gx.size, dtype=int)
+    flat = np.stack([gx.ravel() * unit, gy.ravel() * unit], axis=1)
+    for i in range(0, len(flat), 20000):  # nearest codeword on the zero-force slice, in chunks
+        p = np.zeros((len(flat[i : i + 20000]), cw.shape[1]))
+        p[:, :2] = flat[i : i + 20000]
+        p /= sc
+        d = (p**2).sum(1)[:, None] - 2 * p @ cws.T + (cws**2).sum(1)[None, :]
+        lab[i : i + 20000] = d.argmin(axis=1)
+    lab = lab.reshape(gx.shape)
     fig, ax = plt.subplots(figsize=(max(5.0, (x1 - x0) / 5), max(3.5, (y1 - y0) / 5)))
-    cmap = ListedColormap(ACTION_COLOURS[: q.shape[1]])
+    n_act = q.shape[1]
+    cmap = ListedColormap(ACTION_COLOURS[:n_act])
     ax.imshow(
         greedy[lab],
         origin="lower",
         extent=(x0, x1, y0, y1),
         cmap=cmap,
         vmin=-0.5,
-        vmax=q.shape[1] - 0.5,
+        vmax=n_act - 0.5,
         interpolation="nearest",
         alpha=0.9,
     )
@@ -95,20 +134,23 @@ def partition(
         cmap=ListedColormap(["#333333"]),
         interpolation="nearest",
     )
+    peg = cw.shape[1] == 5
     if peg:
+        shown = np.linalg.norm(cw[:, 2:] / sc[2:], axis=1) < 0.5
+    else:
+        shown = np.ones(len(cw), dtype=bool)
+    if world is not None and peg:
         hl, hr = world.hole
         d = world.params.hole_depth
         ax.fill([x0, hl, hl, x0], [-d, -d, 0, 0], color="#444455")
         ax.fill([hr, x1, x1, hr], [-d, -d, 0, 0], color="#444455")
-        shown = np.linalg.norm(cw[:, 2:] / np.asarray(agent.config.scale[2:]), axis=1) < 0.5
-    else:
+    elif world is not None:
         for wx0, wy0, wx1, wy1 in world.walls:
             ax.fill([wx0, wx1, wx1, wx0], [wy0, wy0, wy1, wy1], color="#444455")
         g = world.goal
         ax.add_patch(
             plt.Rectangle((g[0], g[1]), g[2] - g[0], g[3] - g[1], fill=False, ec="green", lw=2)
         )
-        shown = np.ones(len(cw), dtype=bool)
     c = cw[shown, :2] / unit
     d = np.array([directions[a] for a in greedy[shown]]) if shown.any() else np.zeros((0, 2))
     ax.plot(c[:, 0], c[:, 1], "k.", ms=3)
@@ -126,8 +168,9 @@ def partition(
         )
     for p in paths:
         p = np.asarray(p) / unit
-        ax.plot(p[:, 0], p[:, 1], "-", color="#d62728", lw=1.6)
-        ax.plot(p[0, 0], p[0, 1], "o", color="#d62728", ms=5)
+        if len(p):
+            ax.plot(p[:, 0], p[:, 1], "-", color="#d62728", lw=1.6)
+            ax.plot(p[0, 0], p[0, 1], "o", color="#d62728", ms=5)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -137,13 +180,27 @@ def partition(
     _save(fig, path)
 
 
-def _nearest(agent: Any, pts: np.ndarray) -> np.ndarray:
-    cw = np.asarray(agent.codebook.codewords) if hasattr(agent, "codebook") else None
-    if cw is None:
-        return np.array([agent.cell_of(p) for p in pts])
-    s = pts / np.asarray(agent.config.scale)
-    d = (s**2).sum(1)[:, None] - 2 * s @ cw.T + (cw**2).sum(1)[None, :]
-    return d.argmin(axis=1)
+def histogram(
+    values: np.ndarray,
+    path: str | os.PathLike[str],
+    title: str,
+    xlabel: str,
+    marker: float | None = None,
+    marker_label: str = "",
+) -> None:
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    if len(values):
+        ax.hist(values, bins=60, color="C0", alpha=0.8)
+        for q, ls in ((50, "-"), (99, "--")):
+            v = np.percentile(values, q)
+            ax.axvline(v, color="k", ls=ls, lw=1, label=f"p{q} = {v:.3g}")
+    if marker is not None:
+        ax.axvline(marker, color="C3", lw=1.5, label=marker_label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("count")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    _save(fig, path)
 
 
 def curves(

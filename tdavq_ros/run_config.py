@@ -183,19 +183,23 @@ class RunConfig:
         return fn(self.path, max_steps=self.max_steps, **self.world_overrides)
 
 
-#: Planner-node parameters that a headless run ignores (they configure the ROS node).
+#: Planner-node parameters that a headless run ignores (they configure the ROS node; the
+#: planner's NODE_PARAMS must stay within this set, a test checks it).
 PLANNER_ONLY = {
+    "task_file",
     "control_rate",
     "speed",
     "stamped",
     "frame_id",
     "input_timeout",
+    "stale_after",
     "reset_service",
     "checkpoint",
-    "stale_after",
-    "summary_every",
-    "snapshot_every",
+    "save_path",
     "max_trials",
+    "exit_when_done",
+    "snapshot_every",
+    "seed",
 }
 
 

@@ -1,0 +1,221 @@
+"""``tdavq analyze BAG``: figures and a summary from a rosbag2 bag of a run.
+
+Reads any rosbag2 directory (ours, or ``ros2 bag record`` of the same topics) with ``rosbags``;
+topics are found by name suffix (``/trial``, ``/snapshot``, ``pose``, ``cmd_vel``), so namespaced
+or remapped runs work too. No ROS import.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import plots
+from .layouts import TRIAL_FIELDS, snapshot_from_msg
+from .runner import moving_average
+from .tasks import COMPASS, EIGHT
+
+
+class BagError(ValueError):
+    """A bag that cannot be analysed; the message names the file or what is missing."""
+
+
+@dataclass
+class BagData:
+    trials: list[tuple[int, list[float]]] = field(default_factory=list)  # (recv ns, row)
+    snapshot: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    poses: list[tuple[int, float, float]] = field(default_factory=list)  # (recv ns, x, y)
+    cmd_stamps: list[float] = field(default_factory=list)  # header stamps (s)
+    cmd_recv: list[int] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def _topic(conns: list[Any], suffix: str, msgtype: str) -> Any | None:
+    for c in conns:
+        if (
+            c.topic == suffix or c.topic.endswith("/" + suffix.lstrip("/"))
+        ) and c.msgtype == msgtype:
+            return c
+    return None
+
+
+def read_bag(bag: str | os.PathLike[str]) -> BagData:
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.errors import ReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = Path(bag)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
+    if not bag.is_dir() or not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a rosbag2 bag (a directory with metadata.yaml)")
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    data = BagData()
+    try:
+        with Reader(bag) as reader:
+            conns = list(reader.connections)
+            data.counts = {c.topic: c.msgcount for c in conns}
+            want = {
+                "trial": _topic(conns, "/trial", "std_msgs/msg/Float64MultiArray"),
+                "snapshot": _topic(conns, "/snapshot", "std_msgs/msg/Float64MultiArray"),
+                "pose": _topic(conns, "pose", "geometry_msgs/msg/PoseStamped"),
+                "cmd_vel": _topic(conns, "cmd_vel", "geometry_msgs/msg/TwistStamped")
+                or _topic(conns, "cmd_vel", "geometry_msgs/msg/Twist"),
+            }
+            found = {k: c for k, c in want.items() if c is not None}
+            if not found:
+                topics = ", ".join(sorted(data.counts)) or "none"
+                raise BagError(
+                    f"{bag}: none of the expected topics (~/trial, ~/snapshot, pose, cmd_vel) "
+                    f"are in the bag; it has: {topics}"
+                )
+            by_id = {c.id: k for k, c in found.items()}
+            for conn, t, raw in reader.messages(connections=list(found.values())):
+                kind = by_id[conn.id]
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+                if kind == "trial":
+                    if msg.layout.dim and msg.layout.dim[0].label == TRIAL_FIELDS:
+                        data.trials.append((t, [float(v) for v in msg.data]))
+                elif kind == "snapshot":
+                    data.snapshot = snapshot_from_msg(msg)
+                elif kind == "pose":
+                    p = msg.pose.position
+                    data.poses.append((t, p.x, p.y))
+                elif hasattr(msg, "header"):
+                    data.cmd_stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                    data.cmd_recv.append(t)
+                else:
+                    data.cmd_recv.append(t)
+    except ReaderError as e:
+        raise BagError(f"{bag}: unreadable (truncated or corrupt?): {e}") from None
+    except (OSError, EOFError, KeyError, ValueError) as e:
+        if isinstance(e, BagError):
+            raise
+        raise BagError(f"{bag}: unreadable (truncated or corrupt?): {e}") from None
+    return data
+
+
+def analyze(bag: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
+    """Write the figures and summary.md for a bag; returns the output folder."""
+    bag = Path(bag)
+    data = read_bag(bag)
+    out = Path(out) if out else bag.parent / f"{bag.name}_analysis"
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f"# Analysis of `{bag}`", "", "| topic | messages |", "|---|---|"]
+    lines += [f"| {t} | {n} |" for t, n in sorted(data.counts.items())]
+    lines += [""]
+    missing = []
+    if data.trials:
+        rows = np.array([r for _, r in data.trials])
+        steps, success, cells = rows[:, 1], rows[:, 3], rows[:, 4]
+        plots.curves(
+            {"run": [steps]},
+            out / "learning.png",
+            "Steps per trial",
+            "steps (20-trial mean)",
+            window=20,
+            logy=True,
+        )
+        plots.curves(
+            {"run": [success]},
+            out / "success.png",
+            "Success rate",
+            "success over 100 trials",
+            window=100,
+            hline=0.9,
+            hline_label="90 %",
+        )
+        plots.curves({"run": [cells]}, out / "cells.png", "Cells per trial", "cells")
+        last = success[-100:]
+        ok_steps = steps[-100:][last > 0]
+        lines += [
+            f"- trials: {len(rows)} (trial {int(rows[0, 0])} to {int(rows[-1, 0])})",
+            f"- success over the last {len(last)} trials: {last.mean():.0%}",
+            f"- median steps of the last successful trials: {np.median(ok_steps):.0f}"
+            if len(ok_steps)
+            else "- no success yet",
+            f"- cells at the end: {int(cells[-1])} (max {int(cells.max())})",
+            f"- final moving-average success (100): {moving_average(success, 100)[-1]:.0%}",
+        ]
+    else:
+        missing.append("~/trial (per-trial summaries)")
+    if data.snapshot is not None:
+        cw, q, scale = data.snapshot
+        dirs = COMPASS if q.shape[1] == 4 else EIGHT
+        unit = float(scale[0])
+        paths = _trial_paths(data, 3)
+        plots.partition_arrays(
+            cw,
+            q,
+            scale,
+            dirs,
+            unit,
+            out / "partition.png",
+            "Partition from the last snapshot",
+            paths,
+        )
+        lines.append(f"- last codebook snapshot: {len(cw)} codewords, {q.shape[1]} actions")
+    else:
+        missing.append("~/snapshot (codebook)")
+    if len(data.cmd_stamps) > 2:
+        per = np.diff(np.array(data.cmd_stamps)) * 1e3
+        per = per[per > 0]
+        plots.histogram(
+            per, out / "tick_period.png", "Control tick period (cmd_vel stamps)", "period (ms)"
+        )
+        lines.append(
+            f"- tick period: p50 {np.percentile(per, 50):.3f} ms, p99 "
+            f"{np.percentile(per, 99):.3f} ms ({len(per)} ticks)"
+        )
+    if data.cmd_recv and data.poses:
+        lat = _latencies(data) * 1e3
+        if len(lat):
+            plots.histogram(
+                lat,
+                out / "latency.png",
+                "Observation-to-command latency (receive times)",
+                "latency (ms)",
+            )
+            lines.append(
+                f"- observation-to-command latency: p50 {np.percentile(lat, 50):.3f} "
+                f"ms, p99 {np.percentile(lat, 99):.3f} ms"
+            )
+    if not data.poses:
+        missing.append("pose")
+    if not data.cmd_recv:
+        missing.append("cmd_vel")
+    if missing:
+        lines += ["", f"Not in the bag (figures skipped): {', '.join(missing)}."]
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in sorted(out.glob("*.png"))]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    return out
+
+
+def _trial_paths(data: BagData, n: int) -> list[np.ndarray]:
+    """Pose paths of the last n trials, cut at the trial summaries' receive times."""
+    if not data.poses:
+        return []
+    t = np.array([p[0] for p in data.poses])
+    xy = np.array([(p[1], p[2]) for p in data.poses])
+    ends = [tt for tt, _ in data.trials] or [t[-1]]
+    bounds = [t[0] - 1, *ends]
+    paths = []
+    for a, b in zip(bounds[-n - 1 : -1], bounds[-n:]):
+        sel = (t > a) & (t <= b)
+        if sel.sum() > 1:
+            paths.append(xy[sel])
+    return paths
+
+
+def _latencies(data: BagData) -> np.ndarray:
+    """For each command: its receive time minus that of the newest pose before it."""
+    pt = np.array([p[0] for p in data.poses])
+    ct = np.array(data.cmd_recv)
+    idx = np.searchsorted(pt, ct, side="right") - 1
+    ok = idx >= 0
+    lat = (ct[ok] - pt[idx[ok]]) * 1e-9
+    return lat[lat >= 0]

@@ -1,0 +1,189 @@
+"""``tdavq demo``: the sim and the planner as separate ROS processes, recorded, then analysed.
+
+The sim runs in lock-step (it publishes /clock; the planner uses sim time), so the run goes as fast
+as messages go and every observation is used. DDS stays on this machine
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless you set it); your ``ROS_DOMAIN_ID`` is used
+when set, so ``ros2 topic echo``/RViz/Foxglove on the same domain can watch. Ctrl-C stops all.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from . import run_config
+from .runner import Progress
+
+DEFAULT_TRIALS = {"open_maze": 600, "critical_maze": 2000, "peg_in_hole": 1500}
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _start(module: str, ros_args: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen:
+    f = open(log, "w")
+    return subprocess.Popen(
+        [sys.executable, "-m", module, "--ros-args", *ros_args],
+        env=env,
+        stdout=f,
+        stderr=subprocess.STDOUT,
+    )
+
+
+def _stop(p: subprocess.Popen, timeout: float = 10.0) -> None:
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+def run_demo(
+    task: str = "open_maze",
+    trials: int | None = None,
+    out: str | None = None,
+    record: bool = True,
+    seed: int = 0,
+) -> int:
+    cfg = run_config.load(task)  # a bad task name or file stops here, with its name
+    path = cfg.path
+    name = path.stem
+    trials = trials or DEFAULT_TRIALS.get(name, cfg.trials)
+    out_dir = Path(out or f"runs/demo-{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = _env()
+    ck = out_dir / "checkpoint.npz"
+    bag = out_dir / "bag"
+    print(
+        f"demo: {name}, {trials} trials, lock-step; ROS_DOMAIN_ID="
+        f"{env.get('ROS_DOMAIN_ID', '0 (default)')}, discovery "
+        f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}; logs and results in {out_dir}/"
+    )
+    procs: dict[str, subprocess.Popen] = {}
+    t0 = time.monotonic()
+    try:
+        procs["sim"] = _start(
+            "sim_bridge.sim_node",
+            [
+                "--params-file",
+                str(path),
+                "-p",
+                f"task_file:={path}",
+                "-p",
+                "mode:=lockstep",
+                "-p",
+                f"seed:={seed}",
+            ],
+            out_dir / "sim.log",
+            env,
+        )
+        if record:
+            procs["recorder"] = _start(
+                "tdavq_ros.recorder_node", ["-p", f"out:={bag}"], out_dir / "recorder.log", env
+            )
+        time.sleep(1.0)  # let the recorder discover the sim's topics before the run starts
+        procs["planner"] = _start(
+            "tdavq_ros.planner_node",
+            [
+                "--params-file",
+                str(path),
+                "-p",
+                f"task_file:={path}",
+                "-p",
+                "use_sim_time:=true",
+                "-p",
+                f"max_trials:={trials}",
+                "-p",
+                "exit_when_done:=true",
+                "-p",
+                f"save_path:={ck}",
+                "-p",
+                f"seed:={seed}",
+            ],
+            out_dir / "planner.log",
+            env,
+        )
+        rc = _watch(procs, trials, env)
+    except KeyboardInterrupt:
+        print("\ndemo: interrupted; stopping the nodes", file=sys.stderr)
+        rc = 130
+    finally:
+        for k in ("planner", "recorder", "sim"):
+            if k in procs:
+                _stop(procs[k])
+    wall = time.monotonic() - t0
+    if rc != 0:
+        for k in procs:
+            log = out_dir / f"{k}.log"
+            tail = log.read_text().strip().splitlines()[-5:] if log.exists() else []
+            print(f"--- {k}.log (last lines)\n" + "\n".join(tail), file=sys.stderr)
+        if rc != 130:
+            return rc
+    print(f"demo: {wall:.0f} s wall time")
+    if record and (bag / "metadata.yaml").exists():
+        from .analysis import analyze
+
+        an = analyze(bag, out_dir / "analysis")
+        for line in (an / "summary.md").read_text().splitlines():
+            if line.startswith("- "):
+                print("  " + line[2:])
+        print(f"demo: bag {bag}/, figures {an}/ (partition.png, success.png, ...), checkpoint {ck}")
+    return 0 if rc in (0, 130) else rc
+
+
+def _watch(procs: dict[str, subprocess.Popen], trials: int, env: dict[str, str]) -> int:
+    """Progress from the planner's ~/trial topic until the planner exits."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from .ros_io import LOCKSTEP_QOS
+
+    ctx = Context()
+    dom = env.get("ROS_DOMAIN_ID")
+    rclpy.init(
+        context=ctx,
+        domain_id=int(dom) if dom else None,
+        signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+    )
+    node = Node("tdavq_demo_watch", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    rows: list[list[float]] = []
+    node.create_subscription(
+        Float64MultiArray, "/tdavq_planner/trial", lambda m: rows.append(list(m.data)), LOCKSTEP_QOS
+    )
+    bar = Progress(trials, "demo")
+    try:
+        while True:
+            ex.spin_once(timeout_sec=0.1)
+            if rows:
+                last = rows[-100:]
+                bar.update(
+                    int(rows[-1][0]),
+                    f"success {sum(r[3] for r in last) / len(last):4.0%}"
+                    f" cells {int(rows[-1][4]):4d}",
+                )
+            for k, p in procs.items():
+                if p.poll() is not None:
+                    if k == "planner" and p.returncode == 0:
+                        bar.update(trials, "done", force=True)
+                        return 0
+                    print(f"\ndemo: the {k} process stopped (exit {p.returncode})", file=sys.stderr)
+                    return p.returncode or 1
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -1,0 +1,26 @@
+"""Layouts of the analysis topics, shared by the planner (writing) and the analysis (reading).
+
+No ROS import: messages read back from a bag by ``rosbags`` have the same field names.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+TRIAL_FIELDS = "trial,steps,return,success,cells,epsilon"
+
+
+def snapshot_from_msg(msg: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(codewords, q, scale) from a ~/snapshot message (the inverse of ros_io.snapshot_msg)."""
+    n, c = int(msg.layout.dim[0].size), int(msg.layout.dim[1].size)
+    fields = dict(kv.split("=", 1) for kv in msg.layout.dim[1].label.split(":", 1)[1].split(";"))
+    dim = int(fields["dim"])
+    scale = (
+        np.array([float(v) for v in fields["scale"].split(",")])
+        if "scale" in fields
+        else np.ones(dim)
+    )  # snapshots written before the scale was added
+    rows = np.asarray(msg.data, dtype=float).reshape(n, c)
+    return rows[:, :dim], rows[:, dim:], scale

@@ -1,0 +1,135 @@
+"""The ROS boundary: messages <-> numpy, parameter declaration, QoS. Used by the nodes only.
+
+Layouts of the analysis topics (standard interfaces only; the PyPI ROS wheels cannot build
+custom messages):
+
+- ``~/trial`` (std_msgs/Float64MultiArray), one per finished trial:
+  ``[trial, steps, return, success (0/1), cells, epsilon]``; ``layout.dim[0].label`` =
+  ``"trial,steps,return,success,cells,epsilon"``.
+- ``~/snapshot`` (std_msgs/Float64MultiArray), the codebook: ``layout.dim`` =
+  ``[("cells", m), (<label>, dim + n_actions)]``; each row is a codeword in SI units followed by
+  its Q values; ``layout.data_offset`` = 0. The label is ``"columns:dim=<d>;scale=<s1>,...,<sd>"``
+  (the learner's per-dimension scale, so the Voronoi metric can be rebuilt).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from .layouts import TRIAL_FIELDS, snapshot_from_msg  # noqa: F401 (re-exported)
+
+SENSOR_QOS = qos_profile_sensor_data
+COMMAND_QOS = QoSProfile(
+    depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+)
+#: Lock-step streams must not drop anything: reliable, a deep queue.
+LOCKSTEP_QOS = QoSProfile(
+    depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)
+
+
+def quiet_pub() -> PublisherEventCallbacks:
+    """No QoS-event handlers: each one is an entity the executor polls on every spin, and a
+    lock-step loop spins thousands of times a second. Used for outputs that nobody must match."""
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+def warn_only_sub(logger: Any, topic: str) -> SubscriptionEventCallbacks:
+    """Only the incompatible-QoS warning (the one a user needs when a driver's QoS differs)."""
+
+    def warn(event: Any) -> None:
+        logger.warn(f"a publisher on '{topic}' offers incompatible QoS: no messages from it")
+
+    return SubscriptionEventCallbacks(incompatible_qos=warn, use_default_callbacks=False)
+
+
+def warn_only_pub(logger: Any, topic: str) -> PublisherEventCallbacks:
+    def warn(event: Any) -> None:
+        logger.warn(f"a subscriber on '{topic}' requests incompatible QoS: it gets nothing")
+
+    return PublisherEventCallbacks(incompatible_qos=warn, use_default_callbacks=False)
+
+
+def stamp_to_s(t: Time) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def s_to_stamp(s: float) -> Time:
+    ns = round(s * 1e9)  # round once, then split: 4.9999999999 s is 5 s, not 4 s
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def pose_xy(msg: Any) -> np.ndarray:
+    p = msg.pose.position
+    return np.array([p.x, p.y])
+
+
+def wrench_planar(msg: Any) -> np.ndarray:
+    w = msg.wrench
+    return np.array([w.force.x, w.force.y, w.torque.z])
+
+
+def scan_ranges(msg: Any) -> np.ndarray:
+    return np.asarray(msg.ranges, dtype=float)
+
+
+def trial_msg(values: list[float]) -> Float64MultiArray:
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=TRIAL_FIELDS, size=len(values), stride=len(values))]
+    m.data = [float(v) for v in values]
+    return m
+
+
+def snapshot_msg(codewords: np.ndarray, q: np.ndarray, scale: Any) -> Float64MultiArray:
+    m = Float64MultiArray()
+    dim = codewords.shape[1]
+    c = dim + q.shape[1]
+    n = len(codewords)
+    rows = np.hstack([codewords, q]) if n else np.zeros((0, c))
+    label = f"columns:dim={dim};scale={','.join(repr(float(v)) for v in scale)}"
+    m.layout.dim = [
+        MultiArrayDimension(label="cells", size=n, stride=n * c),
+        MultiArrayDimension(label=label, size=c, stride=c),
+    ]
+    m.data = rows.ravel().tolist()
+    return m
+
+
+def descriptor(
+    name: str, description: str, value: Any, lo: float | None = None, hi: float | None = None
+) -> ParameterDescriptor:
+    """A descriptor with a description and, for numbers, a range when one is given."""
+    d = ParameterDescriptor(name=name, description=description)
+    if lo is not None and hi is not None:
+        if isinstance(value, bool):
+            pass
+        elif isinstance(value, int):
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        elif isinstance(value, float):
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
+    return d
+
+
+def finite(*arrays: np.ndarray) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)

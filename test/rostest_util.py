@@ -1,0 +1,101 @@
+"""Helpers for tests with real ROS processes: own domain per test, loopback only, clean stops."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+BIN = Path(sys.executable).parent
+_used: set[int] = set()
+
+
+def new_domain() -> int:
+    """A ROS_DOMAIN_ID no other test of this run uses (Fast DDS accepts 0-232)."""
+    while True:
+        d = random.randint(20, 220)
+        if d not in _used:
+            _used.add(d)
+            return d
+
+
+def ros_env(domain: int, extra: dict[str, str] | None = None) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(
+        ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1"
+    )
+    env.update(extra or {})
+    return env
+
+
+class Proc:
+    """A node process; ``stop()`` sends SIGINT, then SIGKILL, to this PID only."""
+
+    def __init__(self, args: list[str], env: dict[str, str], log: Path) -> None:
+        self.log = log
+        self.f = open(log, "w")
+        self.p = subprocess.Popen(args, env=env, stdout=self.f, stderr=subprocess.STDOUT)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGINT)
+            try:
+                self.p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait(5)
+        self.f.close()
+        return self.p.returncode
+
+    def output(self) -> str:
+        if not self.f.closed:
+            self.f.flush()
+        return self.log.read_text()
+
+
+def start(
+    exe: str, ros_args: list[str], domain: int, log: Path, extra_env: dict[str, str] | None = None
+) -> Proc:
+    return Proc([str(BIN / exe), "--ros-args", *ros_args], ros_env(domain, extra_env), log)
+
+
+@contextmanager
+def probe_node(domain: int, name: str = "test_probe"):
+    """A node in this process on the test's domain, with its own context and executor."""
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = Node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(ex: SingleThreadedExecutor, cond: Callable[[], bool], timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+        if cond():
+            return True
+    return cond()
+
+
+def spin_for(ex: SingleThreadedExecutor, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.005)

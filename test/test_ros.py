@@ -1,0 +1,288 @@
+"""The ROS nodes as real processes on loopback DDS, each test on its own ROS_DOMAIN_ID."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rostest_util import new_domain, probe_node, spin_for, spin_until, start
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from tdavq_ros import ros_io, run_config
+from tdavq_ros.core import load
+from tdavq_ros.runner import train
+
+
+def _diag_value(arr: DiagnosticArray, status: str, key: str) -> str | None:
+    for s in arr.status:
+        if s.name.endswith(status):
+            for kv in s.values:
+                if kv.key == key:
+                    return kv.value
+    return None
+
+
+class StandInDriver:
+    """A robot driver written here with plain rclpy (no PyBullet): a point robot in an empty
+    10 x 10 m box that moves 0.5 m per command in the commanded direction, and a reset service
+    under the planner's configured name. It speaks only the topic contract."""
+
+    def __init__(self, node, goal=(4.0, 4.0), wrench: bool = False, nan_every: int = 0):
+        self.node, self.goal, self.nan_every = node, goal, nan_every
+        self.pos = [0.25, 0.25]
+        self.cmds: list[tuple[float, float, float]] = []  # (stamp, vx, vy)
+        self.pose_pub = node.create_publisher(PoseStamped, "pose", ros_io.SENSOR_QOS)
+        self.wrench_pub = (
+            node.create_publisher(WrenchStamped, "wrench", ros_io.SENSOR_QOS) if wrench else None
+        )
+        node.create_subscription(TwistStamped, "cmd_vel", self.on_cmd, ros_io.COMMAND_QOS)
+        node.create_service(Trigger, "/driver/home", self.on_reset)
+        self.resets = 0
+        self.sent = 0
+        self.timer = node.create_timer(0.01, self.publish)
+
+    def on_cmd(self, msg):
+        vx, vy = msg.twist.linear.x, msg.twist.linear.y
+        self.cmds.append((ros_io.stamp_to_s(msg.header.stamp), vx, vy))
+        n = math.hypot(vx, vy)
+        if n > 0:
+            self.pos = [
+                min(max(self.pos[0] + 0.5 * vx / n, 0.25), 9.75),
+                min(max(self.pos[1] + 0.5 * vy / n, 0.25), 9.75),
+            ]
+
+    def on_reset(self, req, resp):
+        self.pos = [0.25, 0.25]
+        self.resets += 1
+        resp.success = True
+        return resp
+
+    def publish(self):
+        self.sent += 1
+        m = PoseStamped()
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.header.frame_id = "map"
+        m.pose.position.x, m.pose.position.y = self.pos
+        if self.nan_every and self.sent % self.nan_every == 0:
+            m.pose.position.x = float("nan")
+        self.pose_pub.publish(m)
+        if self.wrench_pub:
+            w = WrenchStamped()
+            w.header = m.header
+            self.wrench_pub.publish(w)
+
+
+BOX_TASK = """
+tdavq_planner:
+  ros__parameters:
+    control_rate: {rate}
+    reset_service: /driver/home
+    input_timeout: 0.3
+    task:
+      kind: maze
+      unit: 0.5
+      step: 1.0
+      goal: [16.0, 16.0, 20.0, 20.0]
+    learner:
+      chi: 0.4
+      delta: 1.5
+      epsilon_start: 0.2
+      epsilon_end: 0.2
+    run:
+      trials: 1000
+      max_steps: 60
+      merge_every: 0
+"""
+
+
+@pytest.fixture
+def box_file(tmp_path):
+    def make(rate=50.0):
+        p = tmp_path / "box.yaml"
+        p.write_text(BOX_TASK.format(rate=rate))
+        return p
+
+    return make
+
+
+def test_stand_in_driver_rate_merge_and_trials(tmp_path, box_file):
+    """The planner drives a driver written here (no PyBullet): commands at the configured rate,
+    trials end and reset through the driver's service, ~/merge answers with cell counts."""
+    dom = new_domain()
+    task = box_file(rate=50.0)
+    planner = start(
+        "planner",
+        ["-p", f"task_file:={task}", "--params-file", str(task)],
+        dom,
+        tmp_path / "planner.log",
+    )
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node)
+            trials: list[list[float]] = []
+            node.create_subscription(
+                Float64MultiArray,
+                "/tdavq_planner/trial",
+                lambda m: trials.append(list(m.data)),
+                ros_io.LOCKSTEP_QOS,
+            )
+            assert spin_until(ex, lambda: len(drv.cmds) > 300, 30), planner.output()
+            stamps = np.array([c[0] for c in drv.cmds[-250:]])
+            rate = 1.0 / np.median(np.diff(stamps))
+            assert rate == pytest.approx(50.0, rel=0.05)
+            speeds = [math.hypot(vx, vy) for _, vx, vy in drv.cmds[-250:]]
+            moving = [s for s in speeds if s > 0]
+            # one unit (0.5 m) per control period (0.02 s) = 25 m/s, or zero between trials
+            assert moving and all(s == pytest.approx(25.0) for s in moving)
+            assert spin_until(ex, lambda: len(trials) >= 3 and drv.resets >= 3, 30)
+            assert trials[0][0] == 1 and trials[0][1] <= 60 and len(trials[0]) == 6
+            cli = node.create_client(Trigger, "/tdavq_planner/merge")
+            assert cli.wait_for_service(10)
+            fut = cli.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 30)
+            msg = fut.result().message
+            assert fut.result().success and "cells before" in msg and "after" in msg
+            before = int(msg.split("before ")[1].split(",")[0])
+            after = int(msg.split("after ")[1])
+            assert after <= before
+    finally:
+        planner.stop()
+
+
+def test_stale_input_stops_within_a_period_nan_dropped_and_counted(tmp_path, box_file):
+    dom = new_domain()
+    task = box_file(rate=20.0)
+    planner = start(
+        "planner",
+        ["-p", f"task_file:={task}", "--params-file", str(task)],
+        dom,
+        tmp_path / "planner.log",
+    )
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node, nan_every=5)
+            diags: list[DiagnosticArray] = []
+            node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+            assert spin_until(ex, lambda: any(math.hypot(c[1], c[2]) > 0 for c in drv.cmds), 30)
+            assert spin_until(
+                ex,
+                lambda: diags and int(_diag_value(diags[-1], "inputs", "rejected_nan") or 0) > 3,
+                10,
+            )
+            # the driver falls silent: within input_timeout + one period the planner says zero
+            drv.timer.cancel()
+            t_silent = time.monotonic()
+            spin_for(ex, 0.3 + 0.05 + 0.1)
+            n0 = len(drv.cmds)
+            spin_for(ex, 0.5)
+            late = drv.cmds[n0:]
+            assert late and all(c[1] == 0.0 and c[2] == 0.0 for c in late)
+            assert spin_until(
+                ex, lambda: "pose" in (_diag_value(diags[-1], "inputs", "silent") or ""), 5
+            )
+            assert time.monotonic() - t_silent < 10
+            # input returns: the planner moves again
+            drv.timer = node.create_timer(0.01, drv.publish)
+            n1 = len(drv.cmds)
+            assert spin_until(
+                ex, lambda: any(math.hypot(c[1], c[2]) > 0 for c in drv.cmds[n1:]), 10
+            )
+    finally:
+        planner.stop()
+
+
+@pytest.mark.parametrize(
+    "arg, name",
+    [
+        ("learner.alpha:=7.0", "alpha"),
+        ("control_rate:=-3.0", "control_rate"),
+        ("learner.bump_rule:=bounce", "bump_rule"),
+    ],
+)
+def test_invalid_parameter_stops_the_node_naming_it(tmp_path, arg, name):
+    p = start("planner", ["-p", arg], new_domain(), tmp_path / "planner.log")
+    try:
+        p.p.wait(30)
+    finally:
+        p.stop()
+    out = p.output()
+    assert p.p.returncode not in (0, None) and name in out, out
+
+
+def test_planner_runs_without_sim_bridge_or_pybullet(tmp_path, box_file):
+    """Imports of sim_bridge and pybullet fail in the planner's process; it still drives."""
+    block = tmp_path / "block"
+    (block / "sim_bridge").mkdir(parents=True)
+    (block / "sim_bridge" / "__init__.py").write_text("raise ImportError('no simulator here')\n")
+    (block / "pybullet.py").write_text("raise ImportError('no pybullet here')\n")
+    dom = new_domain()
+    task = box_file(rate=50.0)
+    planner = start(
+        "planner",
+        ["-p", f"task_file:={task}", "--params-file", str(task)],
+        dom,
+        tmp_path / "planner.log",
+        extra_env={"PYTHONPATH": str(block)},
+    )
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node)
+            assert spin_until(
+                ex, lambda: sum(math.hypot(c[1], c[2]) > 0 for c in drv.cmds) > 20, 30
+            ), planner.output()
+    finally:
+        planner.stop()
+    import subprocess
+
+    from rostest_util import BIN, ros_env
+
+    r = subprocess.run(
+        [str(BIN / "python"), "-c", "import pybullet"],
+        capture_output=True,
+        env=ros_env(dom, {"PYTHONPATH": str(block)}),
+    )
+    assert r.returncode != 0  # the block really was in place
+
+
+def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
+    """sim (lock-step, /clock) + planner (use_sim_time): same seed and configuration as the
+    headless runner give the same codebook and Q, exactly."""
+    dom = new_domain()
+    trials = 25
+    ck = tmp_path / "ros.npz"
+    sim = start("sim", ["-p", "mode:=lockstep", "-p", "seed:=3"], dom, tmp_path / "sim.log")
+    planner = start(
+        "planner",
+        [
+            "-p",
+            "use_sim_time:=true",
+            "-p",
+            f"max_trials:={trials}",
+            "-p",
+            "exit_when_done:=true",
+            "-p",
+            f"save_path:={ck}",
+            "-p",
+            "seed:=3",
+        ],
+        dom,
+        tmp_path / "planner.log",
+    )
+    try:
+        planner.p.wait(120)
+    finally:
+        planner.stop()
+        sim.stop()
+    assert ck.exists(), planner.output() + sim.output()
+    ros = load(ck)
+    cfg = run_config.load("open_maze")
+    ref, _ = train(cfg, seed=3, trials=trials)
+    assert ros.trial == ref.trial == trials
+    assert ros.total_steps == ref.total_steps
+    np.testing.assert_array_equal(ros.codewords, ref.codewords)
+    np.testing.assert_array_equal(ros.q, ref.q)
