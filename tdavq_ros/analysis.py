@@ -8,6 +8,7 @@ or remapped runs work too. No ROS import.
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import plots
+from .bagtools import mcap_is_complete, repair_mcap
 from .layouts import TRIAL_FIELDS, snapshot_from_msg
 from .runner import moving_average
 from .tasks import COMPASS, EIGHT
@@ -53,6 +55,17 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
         raise BagError(f"{bag}: no such file or directory")
     if not bag.is_dir() or not (bag / "metadata.yaml").is_file():
         raise BagError(f"{bag}: not a rosbag2 bag (a directory with metadata.yaml)")
+    for f in bag.glob("*.mcap"):
+        if not mcap_is_complete(f):  # a recorder killed hard: terminate the file, keep all
+            try:
+                dropped = repair_mcap(f)
+            except ValueError as e:
+                raise BagError(f"{bag}: unreadable (truncated or corrupt?): {e}") from None
+            print(
+                f"note: {f.name} had no end (recorder killed?); terminated it in place, "
+                f"{dropped} bytes of torn tail dropped",
+                file=sys.stderr,
+            )
     ts = get_typestore(Stores.ROS2_JAZZY)
     data = BagData()
     try:
@@ -96,6 +109,11 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
         if isinstance(e, BagError):
             raise
         raise BagError(f"{bag}: unreadable (truncated or corrupt?): {e}") from None
+    if not (data.trials or data.snapshot or data.poses or data.cmd_recv):
+        raise BagError(
+            f"{bag}: it lists {', '.join(sorted(c.topic for c in found.values()))} "
+            "but none of their messages could be read (truncated bag?)"
+        )
     return data
 
 

@@ -1,0 +1,289 @@
+"""Recording (our recorder, real processes) and analysis (of any rosbag2 bag)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rostest_util import new_domain, probe_node, spin_until, start
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from tdavq_ros import ros_io
+from tdavq_ros.analysis import BagError, analyze
+from tdavq_ros.bagtools import mcap_is_complete, repair_mcap
+
+N = 150
+
+
+def _publish_all(node, ex, rec, n=N):
+    pose_pub = node.create_publisher(PoseStamped, "/t/pose", ros_io.LOCKSTEP_QOS)
+    arr_pub = node.create_publisher(Float64MultiArray, "/t/array", ros_io.LOCKSTEP_QOS)
+    ok = spin_until(
+        ex,
+        lambda: pose_pub.get_subscription_count() > 0 and arr_pub.get_subscription_count() > 0,
+        30,
+    )
+    assert ok, rec.output()
+    sent = []
+    for i in range(n):
+        m = PoseStamped()
+        m.header.frame_id = "map"
+        m.pose.position.x, m.pose.position.y = float(i), float(-i) / 3
+        pose_pub.publish(m)
+        a = Float64MultiArray(data=[float(i), i * 0.5, np.pi])
+        arr_pub.publish(a)
+        sent.append((m.pose.position.x, m.pose.position.y, list(a.data)))
+        if i % 20 == 0:
+            ex.spin_once(timeout_sec=0.001)
+    return sent
+
+
+def _read_rosbags(bag):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    poses, arrays = [], []
+    with Reader(bag) as r:
+        for conn, _, raw in r.messages():
+            m = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == "/t/pose":
+                poses.append((m.pose.position.x, m.pose.position.y))
+            elif conn.topic == "/t/array":
+                arrays.append([float(v) for v in m.data])
+    return poses, arrays
+
+
+def _read_mcap(bag):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (f,) = list(bag.glob("*.mcap"))
+    poses, arrays = [], []
+    with open(f, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _, channel, _, m in reader.iter_decoded_messages():
+            if channel.topic == "/t/pose":
+                poses.append((m.pose.position.x, m.pose.position.y))
+            elif channel.topic == "/t/array":
+                arrays.append(list(m.data))
+    return poses, arrays
+
+
+@pytest.mark.parametrize("how", ["sigint", "sigterm"])
+def test_recorder_counts_and_two_independent_readers_agree(tmp_path, how):
+    dom = new_domain()
+    bag = tmp_path / "bag"
+    rec = start(
+        "recorder",
+        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']"],
+        dom,
+        tmp_path / "rec.log",
+    )
+    try:
+        with probe_node(dom) as (node, ex):
+            sent = _publish_all(node, ex, rec)
+            time.sleep(1.0)
+    finally:
+        if how == "sigterm":
+            rec.p.send_signal(signal.SIGTERM)
+            rec.p.wait(15)
+        rec.stop()
+    assert rec.p.returncode == 0, rec.output()
+    import yaml
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
+    assert counts == {"/t/pose": N, "/t/array": N}
+    assert meta["storage_identifier"] == "mcap"
+    p1, a1 = _read_rosbags(bag)
+    p2, a2 = _read_mcap(bag)
+    assert p1 == p2 == [(x, y) for x, y, _ in sent]
+    assert a1 == a2 == [a for _, _, a in sent]
+
+
+def test_kill_9_keeps_everything_flushed(tmp_path):
+    dom = new_domain()
+    bag = tmp_path / "bag"
+    rec = start(
+        "recorder",
+        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']", "-p", "flush_period:=0.2"],
+        dom,
+        tmp_path / "rec.log",
+    )
+    try:
+        with probe_node(dom) as (node, ex):
+            sent = _publish_all(node, ex, rec)
+            time.sleep(1.0)  # > flush_period: all of it is on disk
+            os.kill(rec.p.pid, signal.SIGKILL)
+            rec.p.wait(10)
+    finally:
+        rec.stop()
+    (f,) = list(bag.glob("*.mcap"))
+    assert not mcap_is_complete(f)  # killed: no summary, no footer, no end magic
+    assert repair_mcap(f) == 0  # whole chunks only were on disk: no torn record to drop
+    p1, a1 = _read_rosbags(bag)
+    p2, a2 = _read_mcap(bag)
+    assert p1 == p2 == [(x, y) for x, y, _ in sent]
+    assert a1 == a2 and len(a1) == N
+
+
+def test_sqlite3_storage_option(tmp_path):
+    dom = new_domain()
+    bag = tmp_path / "bag"
+    rec = start(
+        "recorder",
+        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']", "-p", "storage:=sqlite3"],
+        dom,
+        tmp_path / "rec.log",
+    )
+    try:
+        with probe_node(dom) as (node, ex):
+            sent = _publish_all(node, ex, rec, n=40)
+            time.sleep(1.0)
+    finally:
+        rec.stop()
+    assert list(bag.glob("*.db3"))
+    p1, _ = _read_rosbags(bag)
+    assert p1 == [(x, y) for x, y, _ in sent]
+
+
+def _write_bag(path, with_run=True, truncate=False):
+    """A bag written by rosbags' own writer, not by our recorder."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    F = ts.types["std_msgs/msg/Float64MultiArray"]
+    Layout = ts.types["std_msgs/msg/MultiArrayLayout"]
+    Dim = ts.types["std_msgs/msg/MultiArrayDimension"]
+    PoseS = ts.types["geometry_msgs/msg/PoseStamped"]
+    Header = ts.types["std_msgs/msg/Header"]
+    Stamp = ts.types["builtin_interfaces/msg/Time"]
+    P = ts.types["geometry_msgs/msg/Pose"]
+    Pt = ts.types["geometry_msgs/msg/Point"]
+    Qn = ts.types["geometry_msgs/msg/Quaternion"]
+    Tw = ts.types["geometry_msgs/msg/TwistStamped"]
+    Twist = ts.types["geometry_msgs/msg/Twist"]
+    V3 = ts.types["geometry_msgs/msg/Vector3"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        other = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        w.write(
+            other,
+            1,
+            ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"),
+        )
+        if not with_run:
+            return
+        tr = w.add_connection(
+            "/tdavq_planner/trial", "std_msgs/msg/Float64MultiArray", typestore=ts
+        )
+        sn = w.add_connection(
+            "/tdavq_planner/snapshot", "std_msgs/msg/Float64MultiArray", typestore=ts
+        )
+        po = w.add_connection("/pose", "geometry_msgs/msg/PoseStamped", typestore=ts)
+        cv = w.add_connection("/cmd_vel", "geometry_msgs/msg/TwistStamped", typestore=ts)
+        t = 10**9
+        for k in range(1, 121):
+            for s in range(5):
+                t += 10**7
+                hdr = Header(stamp=Stamp(sec=t // 10**9, nanosec=t % 10**9), frame_id="map")
+                pose = P(
+                    position=Pt(x=0.5 * s, y=0.5 * (k % 3), z=0.0),
+                    orientation=Qn(x=0.0, y=0.0, z=0.0, w=1.0),
+                )
+                w.write(
+                    po,
+                    t,
+                    ts.serialize_cdr(PoseS(header=hdr, pose=pose), "geometry_msgs/msg/PoseStamped"),
+                )
+                tw = Tw(
+                    header=hdr,
+                    twist=Twist(linear=V3(x=1.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)),
+                )
+                w.write(cv, t + 10**6, ts.serialize_cdr(tw, "geometry_msgs/msg/TwistStamped"))
+            row = [k, 5.0, 1.0, float(k > 20), 7.0, 0.1]
+            lay = Layout(
+                dim=[Dim(label="trial,steps,return,success,cells,epsilon", size=6, stride=6)],
+                data_offset=0,
+            )
+            w.write(
+                tr,
+                t + 2 * 10**6,
+                ts.serialize_cdr(
+                    F(layout=lay, data=np.array(row)), "std_msgs/msg/Float64MultiArray"
+                ),
+            )
+        cw = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+        q = np.array([[0.1, 0.2, 0.0, 0.0], [0.0, 0.0, 0.3, 0.0], [0.0, 0.5, 0.0, 0.1]])
+        rows = np.hstack([cw, q])
+        lay = Layout(
+            dim=[
+                Dim(label="cells", size=3, stride=18),
+                Dim(label="columns:dim=2;scale=0.5,0.5", size=6, stride=6),
+            ],
+            data_offset=0,
+        )
+        w.write(
+            sn,
+            t + 5 * 10**6,
+            ts.serialize_cdr(F(layout=lay, data=rows.ravel()), "std_msgs/msg/Float64MultiArray"),
+        )
+
+
+def test_analyze_a_bag_written_by_rosbags_not_by_our_recorder(tmp_path):
+    bag = tmp_path / "foreign"
+    _write_bag(bag)
+    out = analyze(bag, tmp_path / "an")
+    for fig in ("learning", "success", "cells", "partition", "tick_period", "latency"):
+        assert (out / f"{fig}.png").stat().st_size > 1000, fig
+    summary = (out / "summary.md").read_text()
+    assert "trials: 120" in summary and "success over the last 100 trials: 100%" in summary
+    assert "3 codewords" in summary and "tick period: p50 10.000 ms" in summary
+
+
+def test_analyze_clear_errors(tmp_path):
+    bag = tmp_path / "chatter"
+    _write_bag(bag, with_run=False)
+    with pytest.raises(BagError, match=r"none of the expected topics.*/chatter"):
+        analyze(bag, tmp_path / "x")
+    with pytest.raises(BagError, match="not a rosbag2 bag"):
+        analyze(tmp_path, tmp_path / "y")
+    good = tmp_path / "cut"
+    _write_bag(good)
+    (f,) = list(good.glob("*.mcap"))
+    data = f.read_bytes()
+    f.write_bytes(data[: len(data) // 3])
+    # cut short inside its only chunk: terminated in place, and nothing of the run is left
+    with pytest.raises(BagError, match="none of their messages could be read"):
+        analyze(good, tmp_path / "z")
+    f.write_bytes(b"garbage" * 100)  # not MCAP at all
+    with pytest.raises(BagError, match="not an MCAP file"):
+        analyze(good, tmp_path / "w")
+    import subprocess
+
+    from rostest_util import BIN
+
+    r = subprocess.run(
+        [str(BIN / "tdavq"), "analyze", str(tmp_path)], capture_output=True, text=True
+    )
+    assert r.returncode == 2 and "not a rosbag2 bag" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_snapshot_layout_roundtrip():
+    from tdavq_ros.layouts import snapshot_from_msg
+
+    cw = np.array([[0.1, 0.2, 1.0, 2.0, 0.01], [0.3, 0.4, 0.0, 0.0, 0.0]])
+    q = np.array([[1.0] * 8, [2.0] * 8])
+    m = ros_io.snapshot_msg(cw, q, (0.005, 0.005, 5.0, 5.0, 0.1))
+    assert isinstance(m.layout.dim[0], MultiArrayDimension)
+    c2, q2, s2 = snapshot_from_msg(m)
+    np.testing.assert_array_equal(c2, cw)
+    np.testing.assert_array_equal(q2, q)
+    np.testing.assert_array_equal(s2, [0.005, 0.005, 5.0, 5.0, 0.1])
