@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from .core import TDAVQ, GridLearner, LearnerConfig, TDLearner
+from .core import TDAVQ, GridLearner, LearnerConfig
 from .tasks import Task, TaskParams
 
 PLANNER_NODE = "tdavq_planner"
@@ -103,11 +103,18 @@ class RunConfig:
     max_steps: int = 1000
     merge_every: int = 0
     world_overrides: dict[str, Any] = field(default_factory=dict)
+    tiles: dict[str, Any] = field(default_factory=dict)  # tile coding: tile, n_tilings, traces
 
     @classmethod
     def from_params(cls, params: dict[str, Any], path: Path | None = None) -> RunConfig:
         where = f"{path}: " if path else ""
-        groups: dict[str, dict[str, Any]] = {"task": {}, "learner": {}, "grid": {}, "run": {}}
+        groups: dict[str, dict[str, Any]] = {
+            "task": {},
+            "learner": {},
+            "grid": {},
+            "run": {},
+            "tiles": {},
+        }
         for key, v in params.items():
             head, _, rest = key.partition(".")
             if head not in groups or not rest:
@@ -122,8 +129,8 @@ class RunConfig:
             t = Task(task)
             ld = dict(groups["learner"])
             kind = ld.pop("kind", "tdavq")
-            if kind not in ("tdavq", "grid"):
-                raise ValueError(f"learner.kind must be tdavq or grid, got {kind!r}")
+            if kind not in ("tdavq", "grid", "tiles"):
+                raise ValueError(f"learner.kind must be tdavq, grid or tiles, got {kind!r}")
             for k in ("dim", "n_actions", "scale"):
                 if k in ld:
                     raise ValueError(f"learner.{k} comes from the task; remove it")
@@ -153,11 +160,24 @@ class RunConfig:
                 ):
                     raise ValueError(f"grid.{k} must be a list of {t.dim} numbers, got {v!r}")
                 grid[k] = tuple(float(x) for x in v)
-            if kind == "grid" and set(grid) != {"low", "high", "cell"}:
-                raise ValueError("learner.kind grid needs grid.low, grid.high and grid.cell")
+            if kind in ("grid", "tiles") and set(grid) != {"low", "high", "cell"}:
+                raise ValueError(f"learner.kind {kind} needs grid.low, grid.high and grid.cell")
+            tiles = dict(groups["tiles"])
+            for k in tiles:
+                if k not in ("tile", "n_tilings", "traces"):
+                    raise ValueError(
+                        f"unknown parameter 'tiles.{k}' (known: tiles.tile, "
+                        "tiles.n_tilings, tiles.traces)"
+                    )
+            if "tile" in tiles:
+                if not isinstance(tiles["tile"], list) or len(tiles["tile"]) != t.dim:
+                    raise ValueError(f"tiles.tile must be a list of {t.dim} numbers")
+                tiles["tile"] = tuple(float(x) for x in tiles["tile"])
         except (ValueError, TypeError) as e:
             raise ValueError(f"{where}{e}") from None
-        return cls(path=path, task=task, learner=learner, learner_kind=kind, grid=grid, **run)
+        return cls(
+            path=path, task=task, learner=learner, learner_kind=kind, grid=grid, tiles=tiles, **run
+        )
 
     def replace(self, **kw: Any) -> RunConfig:
         return dataclasses.replace(self, **kw)
@@ -168,7 +188,20 @@ class RunConfig:
     def make_task(self) -> Task:
         return Task(self.task)
 
-    def make_agent(self, seed: int | None) -> TDLearner:
+    def make_agent(self, seed: int | None) -> Any:
+        if self.learner_kind == "tiles":
+            from .core.tiles import TileSarsa
+
+            tile = self.tiles.get("tile", self.grid["cell"])
+            return TileSarsa(
+                self.learner,
+                self.grid["low"],
+                self.grid["high"],
+                tile,
+                n_tilings=int(self.tiles.get("n_tilings", 8)),
+                traces=str(self.tiles.get("traces", "replacing")),
+                seed=seed,
+            )
         if self.learner_kind == "grid":
             return GridLearner(
                 self.learner, self.grid["low"], self.grid["high"], self.grid["cell"], seed=seed

@@ -199,7 +199,12 @@ def train(
             if writer is not None:
                 writer.writerow(r.row())
                 f.flush()
-            if out is not None and checkpoint_every and agent.trial % checkpoint_every == 0:
+            if (
+                out is not None
+                and checkpoint_every
+                and agent.trial % checkpoint_every == 0
+                and isinstance(agent, TDLearner)
+            ):
                 save(agent, Path(out) / "checkpoint.npz")
             if bar:
                 bar.update(
@@ -211,7 +216,7 @@ def train(
     finally:
         if f is not None:
             f.close()
-        if out is not None:
+        if out is not None and isinstance(agent, TDLearner):  # tile coding has no checkpoint
             save(agent, Path(out) / "checkpoint.npz")
         if own_world:
             world.close()

@@ -1,0 +1,179 @@
+"""Tile coding with linear SARSA(lambda): the textbook peer for continuous states.
+
+``n_tilings`` uniform grids over the box [low, high] (scaled units), each offset by
+``k / n_tilings`` of a tile in every dimension (tiling k), one weight per (tile, action). The
+value of (x, u) is the sum of the active tiles' weights; with ``alpha`` divided by the number of
+tilings, as usual. SARSA(lambda) every step, with replacing (trace = 1 on the active features of
+the taken action, others of the same features cleared) or accumulating traces (+1).
+
+The same step API as the TD-AVQ learner (``start_trial``, ``step``, ``end_trial``,
+``greedy_action``) so the runner drives it unchanged. ``n_cells`` reports the weights touched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import LearnerConfig
+
+TRACE_CUTOFF = 1e-8
+
+
+class TileCoder:
+    """Active tile indices of a scaled state: one per tiling, offset tilings."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, tile: np.ndarray, n_tilings: int) -> None:
+        self.low = np.asarray(low, dtype=float)
+        self.high = np.asarray(high, dtype=float)
+        self.tile = np.asarray(tile, dtype=float)
+        if np.any(self.high <= self.low) or np.any(self.tile <= 0) or n_tilings < 1:
+            raise ValueError("tile coder needs high > low, tile > 0 and n_tilings >= 1")
+        self.n_tilings = int(n_tilings)
+        # +1 tile per dimension: offsets shift a tiling by up to one tile
+        self.shape = tuple(
+            int(math.ceil((h - lo) / t)) + 1 for lo, h, t in zip(self.low, self.high, self.tile)
+        )
+        self.per_tiling = int(np.prod(self.shape))
+        self.n_features = self.per_tiling * self.n_tilings
+        self._strides = np.array(
+            [int(np.prod(self.shape[i + 1 :])) for i in range(len(self.shape))], dtype=np.int64
+        )
+        self._offsets = (np.arange(self.n_tilings)[:, None] / self.n_tilings) * self.tile
+        self._hi = np.array(self.shape, dtype=np.int64) - 1
+        self._base = np.arange(self.n_tilings, dtype=np.int64) * self.per_tiling
+
+    def active(self, xs: np.ndarray) -> np.ndarray:
+        """Feature indices (one per tiling) of scaled state xs."""
+        idx = np.floor((xs - self.low + self._offsets) / self.tile).astype(np.int64)
+        np.clip(idx, 0, self._hi, out=idx)
+        return idx @ self._strides + self._base
+
+
+class TileSarsa:
+    """Linear SARSA(lambda) over a tile coder; epsilon-greedy like the TD-AVQ learner."""
+
+    kind = "tiles"
+
+    def __init__(
+        self,
+        config: LearnerConfig,
+        low: np.ndarray,
+        high: np.ndarray,
+        tile: np.ndarray,
+        n_tilings: int = 8,
+        traces: str = "replacing",
+        seed: int | None = None,
+    ) -> None:
+        if traces not in ("replacing", "accumulating"):
+            raise ValueError(f"traces must be replacing or accumulating, got {traces!r}")
+        self.config = config
+        self.rng = np.random.default_rng(seed)
+        inv = 1.0 / np.asarray(config.scale, dtype=float)
+        self._inv = inv
+        self.coder = TileCoder(
+            np.asarray(low) * inv, np.asarray(high) * inv, np.asarray(tile) * inv, n_tilings
+        )
+        self.traces = traces
+        n, a = self.coder.n_features, config.n_actions
+        self.w = np.full((n, a), config.q_init / n_tilings)
+        self.z = np.zeros((n, a))
+        self._touched = np.zeros(n, dtype=bool)
+        self.alpha = config.alpha / n_tilings
+        self.trial = self.total_steps = self.trial_steps = 0
+        self.epsilon = config.epsilon(0)
+        self.in_trial = False
+        self._f = np.zeros(0, dtype=np.int64)
+        self._act = np.zeros(0, dtype=np.int64)  # features with non-zero traces
+        self.u_t = -1
+
+    @property
+    def n_cells(self) -> int:
+        """Weights touched (features visited x actions), the memory actually used."""
+        return int(self._touched.sum()) * self.config.n_actions
+
+    @property
+    def n_weights(self) -> int:
+        return self.w.size
+
+    def _features(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.config.dim,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"state must be {self.config.dim} finite numbers, got {x}")
+        return self.coder.active(x * self._inv)
+
+    def _q(self, f: np.ndarray) -> np.ndarray:
+        return self.w[f].sum(axis=0)
+
+    def _policy(self, f: np.ndarray) -> int:
+        if self.epsilon > 0 and self.rng.random() < self.epsilon:
+            return int(self.rng.integers(self.config.n_actions))
+        q = self._q(f)
+        best = np.flatnonzero(q == q.max())
+        return int(best[0]) if len(best) == 1 else int(best[self.rng.integers(len(best))])
+
+    def greedy_action(self, x: np.ndarray) -> int:
+        return int(np.argmax(self._q(self._features(x))))
+
+    def start_trial(self, x0: np.ndarray) -> int:
+        self.end_trial()
+        self._f = self._features(x0)
+        self._touched[self._f] = True
+        self.epsilon = self.config.epsilon(self.trial)
+        self.u_t = self._policy(self._f)
+        self.trial_steps = 0
+        self.in_trial = True
+        return self.u_t
+
+    def step(
+        self, g: float, x_next: np.ndarray, terminal: bool = False, bumped: bool = False
+    ) -> int:
+        """SARSA(lambda): delta = g + gamma Q(x', u') - Q(x, u); w += alpha delta z.
+
+        Traces are kept on the features that have them (``_act``); a feature's traces are
+        dropped once all fall below ``TRACE_CUTOFF`` (1e-8): a change below 1e-8 * alpha * delta.
+        """
+        if not self.in_trial:
+            raise RuntimeError("step() called outside a trial: call start_trial(x0) first")
+        if not math.isfinite(g):
+            raise ValueError(f"reward must be finite, got {g}")
+        cfg = self.config
+        f, u = self._f, self.u_t
+        q_sa = self.w[f, u].sum()
+        if self.traces == "replacing":
+            self.z[f, :] = 0.0
+            self.z[f, u] = 1.0
+        else:
+            self.z[f, u] += 1.0
+        self._act = np.union1d(self._act, f)
+        act = self._act
+        self.total_steps += 1
+        self.trial_steps += 1
+        if terminal:
+            self.w[act] += (self.alpha * (g - q_sa)) * self.z[act]
+            self.in_trial = False
+            return -1
+        f2 = self._features(x_next)
+        self._touched[f2] = True
+        u2 = self._policy(f2)
+        delta = g + cfg.gamma * self.w[f2, u2].sum() - q_sa
+        za = self.z[act] * (cfg.gamma * cfg.lam)
+        self.w[act] += (self.alpha * delta) * self.z[act]
+        self.z[act] = za
+        keep = za.max(axis=1) >= TRACE_CUTOFF
+        if not keep.all():
+            self.z[act[~keep]] = 0.0
+            self._act = act[keep]
+        self._f, self.u_t = f2, u2
+        return u2
+
+    def end_trial(self) -> None:
+        if self.u_t < 0 and not self.in_trial:
+            return
+        self.z[self._act] = 0.0
+        self._act = np.zeros(0, dtype=np.int64)
+        self.trial += 1
+        self.in_trial = False
+        self.u_t = -1
+        self.epsilon = self.config.epsilon(self.trial)
