@@ -33,7 +33,7 @@ class TileCoder:
         self.n_tilings = int(n_tilings)
         # +1 tile per dimension: offsets shift a tiling by up to one tile
         self.shape = tuple(
-            int(math.ceil((h - lo) / t)) + 1 for lo, h, t in zip(self.low, self.high, self.tile)
+            math.ceil((h - lo) / t) + 1 for lo, h, t in zip(self.low, self.high, self.tile)
         )
         self.per_tiling = int(np.prod(self.shape))
         self.n_features = self.per_tiling * self.n_tilings
