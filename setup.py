@@ -30,6 +30,8 @@ setup(
             "ros-jazzy-diagnostic-msgs",
             "ros-jazzy-rosgraph-msgs",
         ],
+        # the DQN peer (tdavq experiment peers); torch 2.13.0 is the CPU build on this machine
+        "baselines": ["torch==2.13.0", "stable-baselines3"],
         "test": [
             "pytest",
             "hypothesis",

@@ -84,6 +84,13 @@ def _experiment(args: argparse.Namespace) -> int:
     from .report import load_summaries, write
 
     out = Path(args.out or f"runs/{args.name}")
+    if args.name == "peers":
+        from .peers import run_peers
+
+        tasks = [t.strip() for t in args.tasks.split(",")] if args.tasks else None
+        rep = run_peers(args.seeds, out, tasks, jobs=args.jobs, quick=args.quick)
+        print(f"peers: table in {rep}")
+        return 0
     s = run_experiment(args.name, args.seeds, out, jobs=args.jobs, quick=args.quick)
     rep = write(
         out.parent, load_summaries(out.parent, [args.name]), s["wall_s"], args.seeds, args.quick
@@ -130,7 +137,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(run=_train)
 
     e = sub.add_parser("experiment", help="one of the paper's experiments over several seeds")
-    e.add_argument("name", help="fig5, fig6, grid-maze, peg, grid-peg")
+    e.add_argument("name", help="fig5, fig6, grid-maze, peg, grid-peg, peers")
+    e.add_argument(
+        "--tasks",
+        default=None,
+        help="peers only: comma-separated tasks (default: critical_maze,peg)",
+    )
     e.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
     e.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
     e.add_argument("--out", default=None, help="output folder")

@@ -1,0 +1,380 @@
+"""``tdavq experiment peers``: TD-AVQ beside the learners a user would otherwise pick.
+
+Same worlds, tasks, rewards and trial budgets: TD-AVQ; the uniform grid with the same TD rule;
+the grid with optimistic initial values (q_init = the goal reward: the textbook answer for sparse
+rewards); tile-coded linear SARSA(lambda) at two tile sizes; and DQN (Stable-Baselines3, the
+optional ``baselines`` extra) through the same task wrapper. Per (task, learner) and seed it
+records the trials, the cost of a decision and of a learning step (median microseconds, timed in
+the same run), memory, and wall time; ``PEERS.md`` has the table, one figure per task the
+learning curves.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import plots, run_config
+from .experiments import SOLVED, summarize
+from .runner import TrialResult, run_trial
+
+TASKS = {
+    "critical_maze": {"trials": 5000, "quick": 60},
+    "peg": {"file": "peg_in_hole", "trials": 10000, "quick": 60},
+}
+
+
+@dataclass
+class Peer:
+    name: str
+    kind: str  # tdavq | grid | tiles | dqn
+    learner: dict[str, Any] = field(default_factory=dict)
+    tiles: dict[str, Any] = field(default_factory=dict)
+    trial_share: float = 1.0  # fraction of the task's trial budget (DQN may need fewer)
+    note: str = ""
+
+
+def peers_for(task: str) -> list[Peer]:
+    """The learners compared on a task (tile sizes in world units: 2 and 5 cells of the grid)."""
+    cfg = run_config.load(TASKS[task].get("file", task))
+    cell = np.asarray(cfg.grid["cell"])
+    g = cfg.task.goal_reward
+    return [
+        Peer("TD-AVQ", "tdavq"),
+        Peer("uniform grid", "grid"),
+        Peer("grid, optimistic", "grid", learner={"q_init": g}, note=f"q_init = goal reward ({g})"),
+        Peer("tiles 2x", "tiles", tiles={"tile": tuple(2 * cell), "n_tilings": 8}),
+        Peer("tiles 5x", "tiles", tiles={"tile": tuple(5 * cell), "n_tilings": 8}),
+        Peer("DQN", "dqn", trial_share=0.1, note="10 % of the trial budget (CPU time)"),
+    ]
+
+
+def dqn_available() -> str | None:
+    """None when DQN can run, else the reason (for reports and skipped tests)."""
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as e:
+        return f"the baselines extra is not installed ({e.name}): pip install .[baselines]"
+    return None
+
+
+def _timed_step(agent: Any, every: int, samples: list[int]) -> Callable[..., int]:
+    """Wrap agent.step so one call in ``every`` is timed (ns), without slowing the rest."""
+    step = agent.step
+    clock = time.perf_counter_ns
+    n = [0]
+
+    def timed(g: float, x: Any, terminal: bool = False, bumped: bool = False) -> int:
+        n[0] += 1
+        if n[0] % every:
+            return step(g, x, terminal, bumped)
+        t0 = clock()
+        u = step(g, x, terminal, bumped)
+        samples.append(clock() - t0)
+        return u
+
+    return timed
+
+
+def run_peer(task: str, pi: int, seed: int, out: str, quick: bool) -> dict[str, Any]:
+    peer = peers_for(task)[pi]
+    spec = TASKS[task]
+    cfg = run_config.load(spec.get("file", task))
+    trials = spec["quick"] if quick else spec["trials"]
+    trials = max(1, int(trials * peer.trial_share))
+    cfg = cfg.replace(trials=trials, merge_every=cfg.merge_every)
+    cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
+    d = Path(out) / task / peer.name.replace(" ", "_").replace(",", "") / f"seed{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    if peer.kind == "dqn":
+        why = dqn_available()
+        if why:
+            r = {"peer": peer.name, "task": task, "seed": seed, "skipped": why}
+            (d / "summary.json").write_text(json.dumps(r))
+            return r
+        return _run_dqn(cfg, peer, task, seed, d)
+    if peer.kind != "tdavq":
+        cfg = cfg.replace(learner_kind=peer.kind, tiles=peer.tiles)
+    t0 = time.perf_counter()
+    agent = cfg.make_agent(seed)
+    world = cfg.make_world()
+    task_obj = cfg.make_task()
+    learn_ns: list[int] = []
+    agent.step = _timed_step(agent, 25, learn_ns)
+    results = []
+    try:
+        for i in range(trials):
+            steps, ret, ok = run_trial(
+                world, task_obj, agent, cfg.max_steps, seed=seed if i == 0 else None
+            )
+            if cfg.merge_every and agent.trial % cfg.merge_every == 0 and hasattr(agent, "merge"):
+                agent.merge()
+            results.append(
+                TrialResult(
+                    agent.trial,
+                    steps,
+                    ret,
+                    ok,
+                    agent.n_cells,
+                    agent.config.epsilon(agent.trial - 1),
+                )
+            )
+        decide_ns = _decision_cost(agent, world, task_obj)
+    finally:
+        world.close()
+    s = summarize(cfg, results, agent, time.perf_counter() - t0)
+    memory = {"tdavq": "cells", "grid": "cells", "tiles": "weights touched"}[peer.kind]
+    s.update(
+        peer=peer.name,
+        task=task,
+        seed=seed,
+        memory=agent.n_cells,
+        memory_kind=memory,
+        learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
+        decide_us=decide_ns / 1e3,
+        note=peer.note,
+    )
+    np.save(d / "steps.npy", np.array([r.steps for r in results]))
+    np.save(d / "success.npy", np.array([r.success for r in results]))
+    (d / "summary.json").write_text(json.dumps(s))
+    return s
+
+
+def _decision_cost(agent: Any, world: Any, task: Any, n: int = 2000) -> float:
+    """Median ns of one greedy decision on states seen along a few rollouts."""
+    obs, _ = world.reset()
+    states = []
+    for _ in range(n):
+        x = task.state(obs)
+        states.append(x)
+        obs = world.step(int(agent.greedy_action(x)))[0]
+    clock = time.perf_counter_ns
+    ts = []
+    for x in states:
+        t0 = clock()
+        agent.greedy_action(x)
+        ts.append(clock() - t0)
+    return float(np.median(ts))
+
+
+def _run_dqn(
+    cfg: run_config.RunConfig, peer: Peer, task: str, seed: int, d: Path
+) -> dict[str, Any]:
+    """DQN (Stable-Baselines3) on the task wrapper, stopped after the trial budget."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+    world = cfg.make_world()
+    env = TaskEnv(world, cfg)
+    trials = cfg.trials
+    rows: list[tuple[int, float, bool]] = []
+    learn_ns: list[int] = []
+
+    class Stop(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.t = time.perf_counter_ns()
+
+        def _on_step(self) -> bool:
+            now = time.perf_counter_ns()
+            if self.n_calls % 25 == 0:
+                learn_ns.append(now - self.t)
+            self.t = now
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done:
+                    ep = info.get("episode", {})
+                    rows.append(
+                        (
+                            int(ep.get("l", 0)),
+                            float(ep.get("r", 0.0)),
+                            bool(info.get("success", False)),
+                        )
+                    )
+            return len(rows) < trials
+
+    t0 = time.perf_counter()
+    model = DQN(
+        "MlpPolicy",
+        gym.wrappers.RecordEpisodeStatistics(env),
+        seed=seed,
+        learning_rate=1e-3,
+        buffer_size=50_000,
+        learning_starts=1000,
+        batch_size=64,
+        gamma=cfg.learner.gamma,
+        train_freq=4,
+        target_update_interval=500,
+        exploration_fraction=0.5,
+        exploration_final_eps=cfg.learner.epsilon_end,
+        policy_kwargs={"net_arch": [64, 64]},
+        device="cpu",
+        verbose=0,
+    )
+    model.learn(total_timesteps=trials * cfg.max_steps, callback=Stop())
+    wall = time.perf_counter() - t0
+    obs, _ = env.reset()
+    clock = time.perf_counter_ns
+    ts = []
+    for _ in range(500):
+        t1 = clock()
+        a, _ = model.predict(obs, deterministic=True)
+        ts.append(clock() - t1)
+        obs, _, term, trunc, _ = env.step(int(a))
+        if term or trunc:
+            obs, _ = env.reset()
+    world.close()
+    params = sum(p.numel() for p in model.policy.q_net.parameters())
+    res = [TrialResult(i + 1, n, r, ok, params, float("nan")) for i, (n, r, ok) in enumerate(rows)]
+
+    class _Agent:
+        n_cells = params
+
+    s = summarize(cfg, res, _Agent(), wall)
+    s.update(
+        peer=peer.name,
+        task=task,
+        seed=seed,
+        memory=params,
+        memory_kind="parameters",
+        learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
+        decide_us=float(np.median(ts)) / 1e3,
+        note=peer.note,
+    )
+    np.save(d / "steps.npy", np.array([n for n, _, _ in rows]))
+    np.save(d / "success.npy", np.array([ok for _, _, ok in rows]))
+    (d / "summary.json").write_text(json.dumps(s))
+    return s
+
+
+class TaskEnv:
+    """A Gymnasium env of world + task: observation = the scaled state vector, reward and
+    termination from the task, truncation at the run's max_steps. Built lazily as a subclass
+    of gymnasium.Env so that importing this module needs no gymnasium."""
+
+    def __new__(cls, world: Any, cfg: run_config.RunConfig) -> Any:
+        import gymnasium as gym
+        from gymnasium import spaces
+
+        task = cfg.make_task()
+        inv = 1.0 / np.asarray(task.scale, dtype=np.float64)
+
+        class _Env(gym.Env):
+            def __init__(self) -> None:
+                self.observation_space = spaces.Box(-np.inf, np.inf, (task.dim,), np.float32)
+                self.action_space = spaces.Discrete(task.n_actions)
+                self.n = 0
+
+            def reset(self, *, seed: int | None = None, options: dict | None = None):
+                super().reset(seed=seed)
+                obs, _ = world.reset(seed=seed, options=options)
+                self.n = 0
+                return (task.reset(obs) * inv).astype(np.float32), {}
+
+            def step(self, action: int):
+                obs = world.step(int(action))[0]
+                x, g, done, _ = task.step(obs)
+                self.n += 1
+                trunc = not done and self.n >= cfg.max_steps
+                return (x * inv).astype(np.float32), g, done, trunc, {"success": done}
+
+        return _Env()
+
+
+def run_peers(
+    seeds: int,
+    out: str | os.PathLike[str],
+    tasks: list[str] | None = None,
+    jobs: int | None = None,
+    quick: bool = False,
+) -> Path:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = tasks or list(TASKS)
+    for t in tasks:
+        if t not in TASKS:
+            raise ValueError(f"unknown task {t!r} for peers (known: {', '.join(TASKS)})")
+    jobs_list = [(t, pi, s) for t in tasks for pi in range(len(peers_for(t))) for s in range(seeds)]
+    t0 = time.perf_counter()
+    results = []
+    from .runner import Progress
+
+    bar = Progress(len(jobs_list), "peers")
+    with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        futs = [pool.submit(run_peer, t, pi, s, str(out), quick) for t, pi, s in jobs_list]
+        for f in as_completed(futs):
+            r = f.result()
+            results.append(r)
+            bar.update(len(results), f"{r['task']} {r['peer']} seed {r['seed']}", force=True)
+    wall = time.perf_counter() - t0
+    (out / "peers.json").write_text(json.dumps(results, indent=1))
+    return _report(out, tasks, results, wall, seeds, quick)
+
+
+def _report(
+    out: Path, tasks: list[str], results: list[dict[str, Any]], wall: float, seeds: int, quick: bool
+) -> Path:
+    lines = [
+        "# TD-AVQ and its peers",
+        "",
+        f"{seeds} seeds per learner{' (quick mode)' if quick else ''}; wall time "
+        f"{wall / 60:.1f} min for all of it. Solved: success ≥ {SOLVED:.0%} over a seed's "
+        "last 100 trials. Medians over seeds; costs measured in the same run "
+        "(µs, median).",
+        "",
+    ]
+    for task in tasks:
+        lines += [
+            f"## {task}",
+            "",
+            "| learner | trials | solved | first success | 90 % at trial | final steps "
+            "(solved) | memory | decision µs | learning step µs | wall s/seed | note |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        series: dict[str, list[np.ndarray]] = {}
+        for peer in peers_for(task):
+            rs = [r for r in results if r["task"] == task and r["peer"] == peer.name]
+            if not rs:
+                continue
+            if "skipped" in rs[0]:
+                lines.append(
+                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | skipped: "
+                    f"{rs[0]['skipped']} |"
+                )
+                continue
+            solved = [r for r in rs if r["solved"]]
+
+            def med(key: str, rows: list[dict[str, Any]] = rs, fmt: str = "{:.0f}") -> str:
+                v = [
+                    r[key] for r in rows if r[key] is not None and r[key] == r[key] and r[key] != -1
+                ]
+                return fmt.format(np.median(v)) if v else "–"
+
+            lines.append(
+                f"| {peer.name} | {rs[0]['trials']} | {len(solved)}/{len(rs)} | "
+                f"{med('first_success')} | {med('trial_90pct')} | "
+                f"{med('final_steps', solved) if solved else '–'} | {med('memory')} "
+                f"{rs[0]['memory_kind']} | {med('decide_us', fmt='{:.1f}')} | "
+                f"{med('learn_us', fmt='{:.1f}')} | {med('wall_s')} | {peer.note} |"
+            )
+            d = out / task / peer.name.replace(" ", "_").replace(",", "")
+            series[peer.name] = [
+                np.load(p).astype(float) for p in sorted(d.glob("seed*/success.npy"))
+            ]
+        fig = out / f"peers_{task}.png"
+        plots.curves(series, fig, f"{task}: success over 100 trials", "success rate", window=100)
+        lines += ["", f"![{task}]({fig.name})", ""]
+    path = out / "PEERS.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
