@@ -26,7 +26,6 @@ from typing import Any
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -243,22 +242,7 @@ class Sim(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = Sim()
-    except (ValueError, FileNotFoundError) as e:
-        print(f"tdavq_sim: invalid parameter: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.world.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(Sim, "tdavq_sim", args, on_exit=lambda node: node.world.close())
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
@@ -568,38 +567,11 @@ def _choice_doc(key: str) -> str:
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = Planner()
-    except (ValueError, FileNotFoundError) as e:
-        print(f"tdavq_planner: invalid parameter: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    except Exception as e:  # rclpy's own parameter range/type errors
-        if type(e).__name__ in (
-            "InvalidParameterValueException",
-            "InvalidParameterTypeException",
-            "ParameterException",
-        ):
-            print(f"tdavq_planner: invalid parameter: {e}", file=sys.stderr)
-            rclpy.try_shutdown()
-            return 2
-        raise
-    code = 0
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as e:
-        code = int(e.code or 0)
-    finally:
-        try:
+    def stop(node: Planner) -> None:
+        if node.context.ok():  # after Ctrl-C the context is gone; drivers time out anyway
             node._publish(-1, node.get_clock().now().nanoseconds * 1e-9)  # leave it stopped
-        except Exception:
-            pass
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+
+    return ros_io.run_node(Planner, "tdavq_planner", args, on_exit=stop)
 
 
 if __name__ == "__main__":

@@ -15,15 +15,12 @@ messages are lost (and the MCAP file has no summary section; readers scan it ins
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import time
 from io import StringIO
 from pathlib import Path
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -228,24 +225,7 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = Recorder()
-    except (ValueError, OSError) as e:
-        print(f"tdavq_recorder: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    # SIGTERM closes the bag like Ctrl-C does
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(Recorder, "tdavq_recorder", args, on_exit=lambda node: node.close())
 
 
 if __name__ == "__main__":

@@ -133,3 +133,49 @@ def descriptor(
 
 def finite(*arrays: np.ndarray) -> bool:
     return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+#: What a node's constructor raises for a bad parameter (ours, and rclpy's range/type checks).
+_BAD_PARAMETER = (
+    "InvalidParameterValueException",
+    "InvalidParameterTypeException",
+    "ParameterException",
+)
+
+
+def run_node(make: Any, label: str, args: list[str] | None = None, on_exit: Any = None) -> int:
+    """Jazzy's main(): init, build the node (a bad parameter: message naming it, exit 2),
+    spin until Ctrl-C/SIGTERM/shutdown (SystemExit(code) from a callback ends it with code),
+    then ``on_exit(node)``, destroy, shut down."""
+    import signal
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    try:
+        node = make()
+    except Exception as e:
+        if isinstance(e, (ValueError, OSError)) or type(e).__name__ in _BAD_PARAMETER:
+            print(f"{label}: invalid parameter: {e}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
+        raise
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())  # as Ctrl-C does
+    code = 0
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as e:
+        code = int(e.code or 0)
+    finally:
+        if on_exit is not None:
+            try:
+                on_exit(node)
+            except Exception as e:  # never lose the shutdown to a failing last word
+                print(f"{label}: on exit: {e}", file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
