@@ -35,7 +35,7 @@ tdavq_planner:
     learner:
       kind: tdavq
       chi: 0.4
-      delta: 3.0
+      delta: 1.5
       rho: 0.01
       alpha: 0.2
       gamma: 0.95
