@@ -31,6 +31,7 @@ class Codebook:
         self._rows: list[list[float]] = []  # the codewords as Python lists, for dist2
         self._half2l: list[float] = []  # _half2 as Python floats
         self.m = 0
+        self._refresh_views()
 
     # -- queries -------------------------------------------------------------------------------
     @property
@@ -48,9 +49,9 @@ class Codebook:
         if m <= 1:
             return m - 1
         # ||c||^2 - 2 c.x  has the same argmin as ||c - x||^2 (_m2c holds -2c)
-        t = self._tmp[:m]
-        np.dot(self._m2c[:m], np.asarray(xs), out=t)
-        t += self._n2[:m]
+        m2c, n2, t = self._views
+        np.dot(m2c, np.asarray(xs), out=t)
+        t += n2
         return int(t.argmin())
 
     def dist2(self, i: int, xs: np.ndarray | list[float]) -> float:
@@ -77,6 +78,7 @@ class Codebook:
         else:
             self._half2[m] = np.inf
         self.m = m + 1
+        self._refresh_views()
         self._rows.append(self._c[m].tolist())
         self._half2l = self._half2[: self.m].tolist()
         return m
@@ -100,6 +102,12 @@ class Codebook:
             self._half2[: self.m] = d2.min(axis=1) / 4.0
         self._rows = cw.tolist()
         self._half2l = self._half2[: self.m].tolist()
+        self._refresh_views()
+
+    def _refresh_views(self) -> None:
+        """Slices of the first m rows, made once per change (a slice costs ~0.2 us a step)."""
+        m = self.m
+        self._views = (self._m2c[:m], self._n2[:m], self._tmp[:m])
 
     def _grow(self) -> None:
         cap = 2 * self._c.shape[0]
