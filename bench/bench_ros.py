@@ -26,7 +26,6 @@ from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 
 from tdavq_ros import ros_io
 
@@ -124,13 +123,14 @@ def _missed(diag: list[DiagnosticArray]) -> int:
 
 
 def lockstep(seconds: float) -> float:
+    """Steps per second, counted as the planner's commands (one per world step)."""
     dom = random.randint(120, 220)
     sim = _start("sim", ["-p", "mode:=lockstep"], dom)
     pl = _start("planner", ["-p", "use_sim_time:=true"], dom)
     ctx, node, ex = _probe(dom)
     ticks: list[float] = []
     node.create_subscription(
-        Clock, "/clock", lambda m: ticks.append(time.monotonic()), ros_io.LOCKSTEP_QOS
+        TwistStamped, "cmd_vel", lambda m: ticks.append(time.monotonic()), ros_io.LOCKSTEP_QOS
     )
     try:
         _spin(ex, 3.0)
