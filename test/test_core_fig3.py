@@ -165,3 +165,34 @@ def test_scale_makes_units_comparable():
     a.step(-1.0, [0.0, 11.0])  # 1.1 scaled: split
     assert a.n_cells == 2
     np.testing.assert_allclose(a.codewords[1], [0.0, 11.0])
+
+
+def test_sparse_and_dense_td_updates_agree_exactly(monkeypatch):
+    """Touching only the visited rows is the same arithmetic as the pass over all pairs."""
+    import tdavq_ros.core.learner as L
+
+    def run():
+        g = GridLearner(
+            LearnerConfig(
+                **{**HAND, "epsilon_start": 0.3, "epsilon_end": 0.3, "tie_break": "random"}
+            ),
+            low=[0, 0],
+            high=[40, 40],
+            cell=[1, 1],
+            seed=5,
+        )
+        rng = np.random.default_rng(0)
+        for _ in range(5):
+            x = rng.uniform(0, 40, 2)
+            g.start_trial(x)
+            for _ in range(200):
+                x = np.clip(x + rng.normal(0, 1, 2), 0, 39.9)
+                g.step(float(rng.normal()), x, bumped=bool(rng.random() < 0.1))
+            g.end_trial()
+        return g
+
+    sparse = run()  # 1600 cells, at most ~200 visited per trial: the sparse path
+    monkeypatch.setattr(L, "SPARSE_FACTOR", 0)  # never sparse
+    dense = run()
+    assert sparse.td_updates == dense.td_updates > 500
+    np.testing.assert_array_equal(sparse.q, dense.q)

@@ -125,6 +125,7 @@ def load(path: str | os.PathLike[str], expect: LearnerConfig | None = None) -> T
         raise fail("q or zeta holds NaN or inf")
     learner._q[:m], learner._z[:m], learner._visits[:m] = q, zeta, visits
     learner._zs = 1.0
+    learner._reindex_traces()
     try:
         for k in _COUNTERS:
             setattr(learner, k, int(state[k]))

@@ -28,6 +28,7 @@ from .config import LearnerConfig
 from .quantizer import Codebook, UniformGrid, pairwise_dist2
 
 _RENORM = 1e-100  # rescale the stored traces when their common factor falls below this
+SPARSE_FACTOR = 8  # update only the visited rows while they are under 1/SPARSE_FACTOR of all
 
 
 class TDLearner:
@@ -45,6 +46,8 @@ class TDLearner:
         self._q = np.full((cap, config.n_actions), config.q_init)
         self._z = np.zeros((cap, config.n_actions))
         self._zs = 1.0
+        self._row_set: set[int] = set()  # rows with non-zero traces (see _td)
+        self._row_idx: np.ndarray | None = None
         self._visits = np.zeros(cap, dtype=np.int64)
         self._tmp = np.zeros((cap, config.n_actions))
         # per-trial state of Fig. 3
@@ -223,8 +226,7 @@ class TDLearner:
         if self.c_t < 0:
             return
         if self.config.trace_reset == "trial":
-            self._z[: self._n_cells()] = 0.0
-            self._zs = 1.0
+            self._clear_traces()
         self.trial += 1
         self.in_trial = False
         self.c_t = -1
@@ -252,21 +254,52 @@ class TDLearner:
         return ties[0] if len(ties) == 1 else ties[int(self.rng.integers(len(ties)))]
 
     def _td(self, tau: float, c: int, u: int) -> None:
-        """zeta(c_t,u_t) += 1; Q += alpha*tau*zeta for all pairs; zeta *= gamma*lambda."""
+        """zeta(c_t,u_t) += 1; Q += alpha*tau*zeta for all pairs; zeta *= gamma*lambda.
+
+        Only pairs with a non-zero trace can change, and those lie in the rows visited since the
+        traces were cleared (``_rows``). A pass over every pair is the cheaper way while the
+        table is small (4 us at 1500 x 4, where indexing the visited rows costs 5+ us); when the
+        visited rows are under 1/8 of the table (a 19 456-state grid: 240 us dense) only they
+        are touched. Same arithmetic on every non-zero pair either way.
+        """
         m = self._n_cells()
+        if c not in self._row_set:
+            self._row_set.add(c)
+            self._row_idx = None
         self._z[c, u] += 1.0 / self._zs
         k = self.config.alpha * tau * self._zs
         if k != 0.0:
-            # dense on purpose: at these sizes one pass over every pair is cheaper than any
-            # indexing of the few non-zero traces (measured: 4 us dense vs 5+ us fancy-indexed)
-            t = self._tmp[:m]
-            np.multiply(self._z[:m], k, out=t)
-            self._q[:m] += t
+            if SPARSE_FACTOR * len(self._row_set) < m:
+                if self._row_idx is None:
+                    self._row_idx = np.fromiter(self._row_set, dtype=np.intp)
+                rows = self._row_idx
+                self._q[rows] += self._z[rows] * k
+            else:
+                t = self._tmp[:m]
+                np.multiply(self._z[:m], k, out=t)
+                self._q[:m] += t
         self._zs *= self._gl
         if self._zs < _RENORM:
             self._z[:m] *= self._zs
             self._zs = 1.0
         self.td_updates += 1
+
+    def _clear_traces(self) -> None:
+        m = self._n_cells()
+        if SPARSE_FACTOR * len(self._row_set) < m:
+            if self._row_set:
+                self._z[np.fromiter(self._row_set, dtype=np.intp)] = 0.0
+        else:
+            self._z[:m] = 0.0
+        self._zs = 1.0
+        self._row_set = set()
+        self._row_idx = None
+
+    def _reindex_traces(self) -> None:
+        """The rows holding non-zero traces (after a merge or a load)."""
+        z = self._z[: self._n_cells()]
+        self._row_set = set(np.flatnonzero(np.any(z != 0.0, axis=1)).tolist())
+        self._row_idx = None
 
     def _resize(self, cap: int) -> None:
         for name, fill in (("_q", self.config.q_init), ("_z", 0.0), ("_tmp", 0.0)):
@@ -319,6 +352,7 @@ class TDAVQ(TDLearner):
         self._z[:m] = 0.0
         self._zs = 1.0
         self._visits[:m] = 0
+        self._reindex_traces()
 
     def _n_cells(self) -> int:
         return self.codebook.m
@@ -388,6 +422,7 @@ class TDAVQ(TDLearner):
         self._visits = np.zeros(cap, dtype=np.int64)
         self._q[:after], self._z[:after], self._visits[:after] = q, z, visits
         self._zs = 1.0
+        self._reindex_traces()
         self.merges += before - after
         return before, after
 
