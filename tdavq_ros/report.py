@@ -69,9 +69,10 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
             (
                 "Open maze: extra trials from the failed region (Fig. 5b)",
                 "a new codeword inside it; then it leads to the goal",
-                f"failed starts before {_stat(fb)}, fixed {_stat(fixed)}, new codewords "
-                f"inside {_stat(newc)}; {len(with_fail)}/{len(f5)} seeds had a failed "
-                "region",
+                f"failed starts before {_stat(fb)}, after "
+                f"{_stat([r['failed_after'] for r in f5])}, fixed {_stat(fixed)}, new "
+                f"codewords inside {_stat(newc)}; {len(with_fail)}/{len(f5)} seeds had a "
+                "failed region",
                 "see note"
                 if not with_fail
                 else (
@@ -91,12 +92,19 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
         if not runs:
             continue
         paper_cells = {"merge": "just over 90", "no-merge": "204"}.get(variant, "–")
+        cells = [r["cells"] for r in runs]
+        target = {"merge": 90, "no-merge": 204}.get(variant)
+        verdict = (
+            ""
+            if target is None
+            else ("close" if abs(np.median(cells) - target) <= 0.25 * target else "fewer cells")
+        )
         out.append(
             (
                 f"Critical maze {label}: cells after 5000 trials (Figs. 6, 7)",
                 paper_cells,
-                _stat([r["cells"] for r in runs]),
-                "",
+                _stat(cells),
+                verdict,
             )
         )
         out.append(
@@ -122,7 +130,7 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
                     "Critical maze: cells visited on the greedy path",
                     "about 15",
                     _stat([r["cells_on_path"] for r in runs]),
-                    "",
+                    "more" if np.nanmedian([r["cells_on_path"] for r in runs]) > 20 else "close",
                 )
             )
             out.append(
@@ -130,7 +138,7 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
                     "Critical maze: peak cells before merging brings them down (Fig. 7)",
                     "about 200",
                     _stat([r["max_cells"] for r in runs]),
-                    "",
+                    "fewer" if np.median([r["max_cells"] for r in runs]) < 150 else "close",
                 )
             )
     m, n = _runs(summaries.get("fig6"), "merge"), _runs(summaries.get("fig6"), "no-merge")
@@ -228,6 +236,7 @@ def write(
     for name in summaries:
         for png in sorted((out / name).glob("*.png")):
             lines.append(f"![{name}: {png.stem}]({name}/{png.name})")
+    lines += ["", "## Where ours differs, and why", ""] + [f"- {n}" for n in notes(summaries)]
     lines += ["", "## Per experiment", ""]
     for name, s in summaries.items():
         lines.append(
@@ -246,3 +255,54 @@ def load_summaries(out: Path, names: list[str]) -> dict[str, dict[str, Any]]:
         if f.exists():
             res[n] = json.loads(f.read_text())
     return res
+
+
+def notes(summaries: dict[str, dict[str, Any]]) -> list[str]:
+    """Plain-words explanations of the rows that differ from the paper, from the data."""
+    out = []
+    f5 = _runs(summaries.get("fig5"), "tdavq")
+    if f5 and sum(r["failed_after"] for r in f5) > sum(r["failed_before"] for r in f5):
+        out.append(
+            "Fig. 5b does not reproduce: after the 200 extra trials the greedy policy fails from "
+            f"more starts, not fewer (summed over seeds: {sum(r['failed_before'] for r in f5)} "
+            f"before, {sum(r['failed_after'] for r in f5)} after), with no new codeword in the "
+            "failed region. The greedy rollout re-decides every step and has no bump rule, so a "
+            "cell whose best action runs into a wall from part of the cell traps it; the "
+            "learner itself escapes such spots through its bump rule (self_td), which is why "
+            "training success stays near 100 % while pure-greedy reach fluctuates."
+        )
+    m = _runs(summaries.get("fig6"), "merge")
+    n = _runs(summaries.get("fig6"), "no-merge")
+    if m and n:
+        out.append(
+            "Cell counts: ours stay near "
+            f"{np.median([r['cells'] for r in n]):.0f} without merging (paper: 204) and "
+            f"{np.median([r['cells'] for r in m]):.0f} with it (paper: just over 90). Codewords "
+            "are appended only where the reward varies inside a cell, and with our rewards "
+            "(goal +1, bump −0.5, nothing else) that is along walls, the barrier and the "
+            "opening: the partition is coarse from the start, so merging (ρ = 0.01) removes "
+            "few cells, and in independent runs it can end with a few more cells than a run "
+            "without merging. Both learn equally well, as the paper says."
+        )
+    f = _runs(summaries.get("fig6"), "faithful")
+    if f:
+        out.append(
+            "The paper-faithful reading (every ambiguity literal) never gets beyond one cell: "
+            "with the signed χ test no penalty ever splits, and with the `hold` bump rule the "
+            "first bump repeats until the step limit. Its numbers stay in the table."
+        )
+    g = _runs(summaries.get("grid-maze"), "grid")
+    if g and any(r["successes"] for r in g):
+        out.append(
+            "The uniform grid does reach the goal line a few times in 10,000 trials (random-walk "
+            "luck while ε is near 1, as the issue predicted) but never learns to: no seed is "
+            "solved. The grid used the same Fig. 3 TD rule and parameters as TD-AVQ."
+        )
+    p = _runs(summaries.get("peg"), "tdavq")
+    if p:
+        out.append(
+            "Peg-in-hole: ours reaches 90 % success earlier than the paper's ~8000 trials "
+            "(median trial " + f"{np.median([r['trial_90pct'] for r in p]):.0f}" + "), helped by "
+            "the 0.2-unit clearance and the 1-unit chamfer (the paper's clearance is zero)."
+        )
+    return out
