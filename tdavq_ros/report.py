@@ -210,7 +210,9 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
                 "Fixed grid on peg-in-hole: successful insertions in 10,000 trials",
                 "none",
                 f"{_stat([r['successes'] for r in gp])} successes, solved {_solved(gp)}",
-                "same" if not any(r["solved"] for r in gp) else "differs",
+                "same"
+                if not any(r["successes"] for r in gp)
+                else "differs: a few lucky, never learnt",
             )
         )
     return out

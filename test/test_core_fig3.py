@@ -191,7 +191,14 @@ def test_sparse_and_dense_td_updates_agree_exactly(monkeypatch):
             g.end_trial()
         return g
 
-    sparse = run()  # 1600 cells, at most ~200 visited per trial: the sparse path
+    monkeypatch.setattr(L, "SPARSE_MIN_PAIRS", 0)  # this 1600-cell table counts as big
+    taken = []
+    orig = L.TDLearner._sparse_ok
+    monkeypatch.setattr(
+        L.TDLearner, "_sparse_ok", lambda self, m: taken.append(orig(self, m)) or taken[-1]
+    )
+    sparse = run()  # at most ~200 of 1600 cells visited per trial: the sparse path
+    assert sum(taken) > 500
     monkeypatch.setattr(L, "SPARSE_FACTOR", 0)  # never sparse
     dense = run()
     assert sparse.td_updates == dense.td_updates > 500

@@ -29,6 +29,7 @@ from .quantizer import Codebook, UniformGrid, pairwise_dist2
 
 _RENORM = 1e-100  # rescale the stored traces when their common factor falls below this
 SPARSE_FACTOR = 8  # update only the visited rows while they are under 1/SPARSE_FACTOR of all
+SPARSE_MIN_PAIRS = 16384  # ... and only in tables this big (smaller: the dense pass is cheaper)
 
 
 class TDLearner:
@@ -257,10 +258,10 @@ class TDLearner:
         """zeta(c_t,u_t) += 1; Q += alpha*tau*zeta for all pairs; zeta *= gamma*lambda.
 
         Only pairs with a non-zero trace can change, and those lie in the rows visited since the
-        traces were cleared (``_rows``). A pass over every pair is the cheaper way while the
-        table is small (4 us at 1500 x 4, where indexing the visited rows costs 5+ us); when the
-        visited rows are under 1/8 of the table (a 19 456-state grid: 240 us dense) only they
-        are touched. Same arithmetic on every non-zero pair either way.
+        traces were cleared (``_row_set``). A pass over every pair is the cheaper way while the
+        table is small (2-4 us up to 1500 x 4; indexing the visited rows costs 5+ us); in a big
+        table (>= SPARSE_MIN_PAIRS pairs) whose visited rows are under 1/8 of it (a 19 456-state
+        grid: 240 us dense) only they are touched. Same arithmetic on every non-zero pair.
         """
         m = self._n_cells()
         if c not in self._row_set:
@@ -269,7 +270,7 @@ class TDLearner:
         self._z[c, u] += 1.0 / self._zs
         k = self.config.alpha * tau * self._zs
         if k != 0.0:
-            if SPARSE_FACTOR * len(self._row_set) < m:
+            if self._sparse_ok(m):
                 if self._row_idx is None:
                     self._row_idx = np.fromiter(self._row_set, dtype=np.intp)
                 rows = self._row_idx
@@ -284,9 +285,15 @@ class TDLearner:
             self._zs = 1.0
         self.td_updates += 1
 
+    def _sparse_ok(self, m: int) -> bool:
+        """Touch only the visited rows? Worth it for big tables with few visited rows."""
+        return (
+            m * self.config.n_actions >= SPARSE_MIN_PAIRS and SPARSE_FACTOR * len(self._row_set) < m
+        )
+
     def _clear_traces(self) -> None:
         m = self._n_cells()
-        if SPARSE_FACTOR * len(self._row_set) < m:
+        if self._sparse_ok(m):
             if self._row_set:
                 self._z[np.fromiter(self._row_set, dtype=np.intp)] = 0.0
         else:
