@@ -106,7 +106,7 @@ class Planner(Node):
     """TD-AVQ planner: pose/range/wrench in, cmd_vel out, merge/save services."""
 
     def __init__(self) -> None:
-        super().__init__("tdavq_planner", start_parameter_services=_PARAM_SERVICES)
+        super().__init__("tdavq_planner")
         self.cfg, self.p = self._declare_and_validate()
         self.task = self.cfg.make_task()
         self.agent = self._make_agent()
@@ -544,8 +544,6 @@ class Planner(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
 
-
-_PARAM_SERVICES = True
 
 _COLOURS = [
     (0.55, 0.83, 0.78),
