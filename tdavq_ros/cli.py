@@ -54,7 +54,8 @@ def _train(args: argparse.Namespace) -> int:
             window=100,
         )
         plots.curves({name: [m["cells"]]}, out / "cells.png", f"{name}: cells", "cells")
-        plot_partition(cfg, agent, world, out / "partition.png", name)
+        if hasattr(agent, "codewords"):  # tile coding has no cells to draw
+            plot_partition(cfg, agent, world, out / "partition.png", name)
     finally:
         world.close()
     print(
