@@ -29,7 +29,7 @@ def test_hand_worked_sarsa_update():
     # reward 1, next state in tile 2; Q(tile2, .) = 0 so delta = 1 - 0; w[0, 0] += 0.5 * 1
     u = a.step(1.0, np.array([2.5]))
     assert a.w[0, 0] == pytest.approx(0.5)
-    assert a.z[0, 0] == pytest.approx(0.45)  # decayed by gamma * lambda
+    assert a.eligibility[0, 0] == pytest.approx(0.45)  # decayed by gamma * lambda
     a.u_t = 1
     # terminal reward 0: delta = 0 - w[2, 1] = 0 -> nothing moves; replacing trace on (2, 1)
     a.step(0.0, np.array([2.5]), terminal=True)

@@ -86,6 +86,9 @@ class TileSarsa:
         self.in_trial = False
         self._f = np.zeros(0, dtype=np.int64)
         self._act = np.zeros(0, dtype=np.int64)  # features with non-zero traces
+        self._act_set: set[int] = set()
+        self._zs = 1.0  # true traces = z * _zs
+        self._memo: dict[tuple, np.ndarray] = {}
         self.u_t = -1
 
     @property
@@ -94,14 +97,26 @@ class TileSarsa:
         return int(self._touched.sum()) * self.config.n_actions
 
     @property
+    def eligibility(self) -> np.ndarray:
+        """The traces z(feature, action), a copy."""
+        return self.z * self._zs
+
+    @property
     def n_weights(self) -> int:
         return self.w.size
 
     def _features(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
+        key = (x.shape, x.tobytes())
+        f = self._memo.get(key)
+        if f is not None:  # states repeat (a maze lives on a lattice): no recomputation
+            return f
         if x.shape != (self.config.dim,) or not np.all(np.isfinite(x)):
             raise ValueError(f"state must be {self.config.dim} finite numbers, got {x}")
-        return self.coder.active(x * self._inv)
+        if len(self._memo) > 100_000:
+            self._memo.clear()
+        f = self._memo[key] = self.coder.active(x * self._inv)
+        return f
 
     def _q(self, f: np.ndarray) -> np.ndarray:
         return self.w[f].sum(axis=0)
@@ -131,8 +146,9 @@ class TileSarsa:
     ) -> int:
         """SARSA(lambda): delta = g + gamma Q(x', u') - Q(x, u); w += alpha delta z.
 
-        Traces are kept on the features that have them (``_act``); a feature's traces are
-        dropped once all fall below ``TRACE_CUTOFF`` (1e-8): a change below 1e-8 * alpha * delta.
+        Traces live on the features that have them (``_act``), stored as ``z * _zs`` so the
+        decay is one multiplication; every 32 steps a feature whose traces all fell below
+        ``TRACE_CUTOFF`` (1e-8, a change below 1e-8 * alpha * delta) is dropped.
         """
         if not self.in_trial:
             raise RuntimeError("step() called outside a trial: call start_trial(x0) first")
@@ -140,31 +156,39 @@ class TileSarsa:
             raise ValueError(f"reward must be finite, got {g}")
         cfg = self.config
         f, u = self._f, self.u_t
-        q_sa = self.w[f, u].sum()
+        w, z = self.w, self.z
+        q_sa = w[f, u].sum()
         if self.traces == "replacing":
-            self.z[f, :] = 0.0
-            self.z[f, u] = 1.0
+            z[f, :] = 0.0
+            z[f, u] = 1.0 / self._zs
         else:
-            self.z[f, u] += 1.0
-        self._act = np.union1d(self._act, f)
+            z[f, u] += 1.0 / self._zs
+        new = [i for i in f.tolist() if i not in self._act_set]
+        if new:
+            self._act_set.update(new)
+            self._act = np.fromiter(self._act_set, dtype=np.int64, count=len(self._act_set))
         act = self._act
         self.total_steps += 1
         self.trial_steps += 1
         if terminal:
-            self.w[act] += (self.alpha * (g - q_sa)) * self.z[act]
+            w[act] += (self.alpha * (g - q_sa) * self._zs) * z[act]
             self.in_trial = False
             return -1
         f2 = self._features(x_next)
         self._touched[f2] = True
         u2 = self._policy(f2)
-        delta = g + cfg.gamma * self.w[f2, u2].sum() - q_sa
-        za = self.z[act] * (cfg.gamma * cfg.lam)
-        self.w[act] += (self.alpha * delta) * self.z[act]
-        self.z[act] = za
-        keep = za.max(axis=1) >= TRACE_CUTOFF
-        if not keep.all():
-            self.z[act[~keep]] = 0.0
-            self._act = act[keep]
+        delta = g + cfg.gamma * w[f2, u2].sum() - q_sa
+        w[act] += (self.alpha * delta * self._zs) * z[act]
+        self._zs *= cfg.gamma * cfg.lam
+        if self._zs < 1e-100:  # renormalise the stored traces
+            z[act] *= self._zs
+            self._zs = 1.0
+        if self.total_steps % 32 == 0:
+            keep = np.abs(z[act]).max(axis=1) * self._zs >= TRACE_CUTOFF
+            if not keep.all():
+                z[act[~keep]] = 0.0
+                self._act = act[keep]
+                self._act_set = set(self._act.tolist())
         self._f, self.u_t = f2, u2
         return u2
 
@@ -173,6 +197,8 @@ class TileSarsa:
             return
         self.z[self._act] = 0.0
         self._act = np.zeros(0, dtype=np.int64)
+        self._act_set = set()
+        self._zs = 1.0
         self.trial += 1
         self.in_trial = False
         self.u_t = -1
