@@ -66,7 +66,7 @@ def main() -> None:
         w = make_world(
             WorldParams.from_dict(
                 {
-                    **{k: getattr(p, k) for k in p.__dataclass_fields__ if k != "extra"},
+                    **p.to_dict(),
                     "max_steps": 10**9,
                 }
             )

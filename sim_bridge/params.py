@@ -13,38 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
+from tdavq_ros.run_config import read_params as read_section
 
 SIM_NODE = "tdavq_sim"
-
-
-def read_section(path: str | Path, node: str) -> dict[str, Any]:
-    """The ``ros__parameters`` of one node in a ROS parameter file (dots in keys kept flat)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"parameter file not found: {path}")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ValueError(f"{path}: not valid YAML: {e}") from None
-    if not isinstance(doc, dict) or node not in doc:
-        raise ValueError(f"{path}: no section '{node}:' (expected '{node}: ros__parameters: ...')")
-    sec = doc[node]
-    if not isinstance(sec, dict) or "ros__parameters" not in sec:
-        raise ValueError(f"{path}: section '{node}' has no 'ros__parameters'")
-    return flatten(sec["ros__parameters"] or {})
-
-
-def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings become dotted keys, as ROS 2 does for parameters."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
 
 
 def rects(flat: list[float], name: str) -> list[tuple[float, float, float, float]]:
@@ -126,6 +97,12 @@ class WorldParams:
         for name, n in (("size", 2), ("workspace", 2), ("peg_size", 2)):
             if len(getattr(self, name)) != n or min(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be {n} positive numbers, got {getattr(self, name)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field by name (what ``from_dict`` takes back)."""
+        return {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "extra"
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> WorldParams:

@@ -562,11 +562,7 @@ class PegInHoleWorld(_BulletWorld):
 def _with(params: WorldParams, overrides: dict[str, Any]) -> WorldParams:
     if not overrides:
         return params
-    d = {
-        **{k: getattr(params, k) for k in params.__dataclass_fields__ if k != "extra"},
-        **overrides,
-    }
-    return WorldParams.from_dict(d)
+    return WorldParams.from_dict({**params.to_dict(), **overrides})
 
 
 def make_world(params: WorldParams, render_mode: str | None = None) -> _BulletWorld:

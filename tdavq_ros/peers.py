@@ -24,7 +24,7 @@ import numpy as np
 
 from . import plots, run_config
 from .experiments import SOLVED, summarize
-from .runner import TrialResult, run_trial
+from .runner import TrialResult, train
 
 TASKS = {
     "critical_maze": {"trials": 5000, "quick": 60},
@@ -110,24 +110,8 @@ def run_peer(task: str, pi: int, seed: int, out: str, quick: bool) -> dict[str, 
     task_obj = cfg.make_task()
     learn_ns: list[int] = []
     agent.step = _timed_step(agent, 25, learn_ns)
-    results = []
     try:
-        for i in range(trials):
-            steps, ret, ok = run_trial(
-                world, task_obj, agent, cfg.max_steps, seed=seed if i == 0 else None
-            )
-            if cfg.merge_every and agent.trial % cfg.merge_every == 0 and hasattr(agent, "merge"):
-                agent.merge()
-            results.append(
-                TrialResult(
-                    agent.trial,
-                    steps,
-                    ret,
-                    ok,
-                    agent.n_cells,
-                    agent.config.epsilon(agent.trial - 1),
-                )
-            )
+        agent, results = train(cfg, seed=seed, agent=agent, world=world)
         decide_ns = _decision_cost(agent, world, task_obj)
     finally:
         world.close()

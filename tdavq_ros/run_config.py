@@ -65,18 +65,20 @@ def resolve(name_or_path: str | os.PathLike[str]) -> Path:
 
 
 def read_params(path: str | os.PathLike[str], node: str) -> dict[str, Any]:
-    """One node's ``ros__parameters`` from a ROS parameter file, flattened to dotted keys."""
+    """One node's ``ros__parameters`` from a ROS parameter file, flattened to dotted keys
+    (as ROS 2 does for nested parameters). The sim node reads its section with this too."""
     path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"parameter file not found: {path}")
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         raise ValueError(f"{path}: not valid YAML: {e}") from None
-    if (
-        not isinstance(doc, dict)
-        or not isinstance(doc.get(node), dict)
-        or "ros__parameters" not in doc[node]
-    ):
-        raise ValueError(f"{path}: no '{node}: ros__parameters:' section")
+    if not isinstance(doc, dict) or node not in doc:
+        raise ValueError(f"{path}: no section '{node}:' (expected '{node}: ros__parameters: ...')")
+    sec = doc[node]
+    if not isinstance(sec, dict) or "ros__parameters" not in sec:
+        raise ValueError(f"{path}: section '{node}' has no 'ros__parameters'")
     out: dict[str, Any] = {}
 
     def walk(d: dict[str, Any], prefix: str) -> None:
@@ -86,7 +88,7 @@ def read_params(path: str | os.PathLike[str], node: str) -> dict[str, Any]:
             else:
                 out[f"{prefix}{k}"] = v
 
-    walk(doc[node]["ros__parameters"] or {}, "")
+    walk(sec["ros__parameters"] or {}, "")
     return out
 
 

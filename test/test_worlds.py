@@ -16,11 +16,7 @@ RIGHT, UP, LEFT, DOWN, DOWN_RIGHT = 0, 2, 4, 6, 7
 
 def world(name, **kw):
     p = WorldParams.from_file(CONFIG / f"{name}.yaml")
-    return make_world(WorldParams.from_dict({**_fields(p), **kw}))
-
-
-def _fields(p):
-    return {k: getattr(p, k) for k in p.__dataclass_fields__ if k != "extra"}
+    return make_world(WorldParams.from_dict({**p.to_dict(), **kw}))
 
 
 @pytest.fixture(scope="module")
