@@ -55,3 +55,40 @@ def test_bad_input():
         a.start_trial(np.array([np.nan, 0.0]))
     with pytest.raises(ValueError, match="traces"):
         TileSarsa(cfg, low=[0, 0], high=[1, 1], tile=[0.5, 0.5], traces="dutch")
+
+
+@pytest.mark.parametrize("traces", ["replacing", "accumulating"])
+def test_lazy_update_equals_a_dense_sweep(traces):
+    """The O(n_tilings) lazy update against the textbook one (every weight, every step)."""
+    cfg = LearnerConfig(
+        dim=2, n_actions=3, alpha=0.3, gamma=0.9, lam=0.8, epsilon_start=0.3, epsilon_end=0.3
+    )
+    a = TileSarsa(cfg, low=[0, 0], high=[3, 3], tile=[1, 1], n_tilings=4, traces=traces, seed=1)
+    rng = np.random.default_rng(2)
+    w = np.zeros_like(a.w)
+    alpha = cfg.alpha / 4
+    for _trial in range(6):
+        x = rng.uniform(0, 3, 2)
+        u = a.start_trial(x)
+        z = np.zeros_like(w)
+        for t in range(150):  # > 50 steps: several renormalisations per trial
+            f = a.coder.active(x)
+            if traces == "replacing":
+                z[f] = 0.0
+                z[f, u] = 1.0
+            else:
+                z[f, u] += 1.0
+            x2 = np.clip(x + rng.normal(0, 0.4, 2), 0, 3)
+            g = float(rng.normal())
+            terminal = t == 149 and _trial % 2 == 0
+            u2 = a.step(g, x2, terminal=terminal)
+            q_sa = w[f, u].sum()
+            if terminal:
+                w += alpha * (g - q_sa) * z
+                break
+            f2 = a.coder.active(x2)
+            w += alpha * (g + cfg.gamma * w[f2, u2].sum() - q_sa) * z
+            z *= cfg.gamma * cfg.lam
+            x, u = x2, u2
+        a.end_trial()
+        np.testing.assert_allclose(a.w, w, rtol=1e-9, atol=1e-9)
