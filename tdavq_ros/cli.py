@@ -86,10 +86,19 @@ def _experiment(args: argparse.Namespace) -> int:
 
     out = Path(args.out or f"runs/{args.name}")
     if args.name == "peers":
-        from .peers import run_peers
+        from .peers import parse_trials, run_peers
 
         tasks = [t.strip() for t in args.tasks.split(",")] if args.tasks else None
-        rep = run_peers(args.seeds, out, tasks, jobs=args.jobs, quick=args.quick)
+        rep = run_peers(
+            args.seeds,
+            out,
+            tasks,
+            jobs=args.jobs,
+            quick=args.quick,
+            trials=parse_trials(args.trials),
+            dqn_share=args.dqn_share,
+            resume=args.resume,
+        )
         print(f"peers: table in {rep}")
         return 0
     s = run_experiment(args.name, args.seeds, out, jobs=args.jobs, quick=args.quick)
@@ -143,6 +152,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--tasks",
         default=None,
         help="peers only: comma-separated tasks (default: critical_maze,peg)",
+    )
+    e.add_argument(
+        "--trials",
+        default=None,
+        help="peers only: trial budgets, e.g. critical_maze=3000,peg=5000 "
+        "(default: 5000 and 10000, the paper's)",
+    )
+    e.add_argument(
+        "--dqn-share",
+        type=float,
+        default=0.1,
+        help="peers only: DQN's fraction of the trial budget (default: 0.1)",
+    )
+    e.add_argument(
+        "--resume",
+        action="store_true",
+        help="peers only: keep runs already finished in --out (same trial count)",
     )
     e.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
     e.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")

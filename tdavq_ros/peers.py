@@ -30,6 +30,9 @@ TASKS = {
     "critical_maze": {"trials": 5000, "quick": 60},
     "peg": {"file": "peg_in_hole", "trials": 10000, "quick": 60},
 }
+DQN_SHARE = 0.1  # DQN's fraction of the trial budget: ~0.6 ms per transition (see _run_dqn)
+# rough cost of a step (us) per learner kind: only to start the longest runs first
+_COST = {"dqn": 650.0, "tiles": 90.0, "grid": 45.0, "tdavq": 5.0}
 
 
 @dataclass
@@ -41,9 +44,14 @@ class Peer:
     trial_share: float = 1.0  # fraction of the task's trial budget (DQN may need fewer)
     note: str = ""
 
+    def trials(self, budget: int) -> int:
+        return max(1, int(budget * self.trial_share))
 
-def peers_for(task: str) -> list[Peer]:
+
+def peers_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     """The learners compared on a task (tile sizes in world units: 2 and 5 cells of the grid)."""
+    if not 0.0 < dqn_share <= 1.0:
+        raise ValueError(f"dqn_share must be in (0, 1], got {dqn_share}")
     cfg = run_config.load(TASKS[task].get("file", task))
     cell = np.asarray(cfg.grid["cell"])
     g = cfg.task.goal_reward
@@ -53,7 +61,12 @@ def peers_for(task: str) -> list[Peer]:
         Peer("grid, optimistic", "grid", learner={"q_init": g}, note=f"q_init = goal reward ({g})"),
         Peer("tiles 2x", "tiles", tiles={"tile": tuple(2 * cell), "n_tilings": 8}),
         Peer("tiles 5x", "tiles", tiles={"tile": tuple(5 * cell), "n_tilings": 8}),
-        Peer("DQN", "dqn", trial_share=0.1, note="10 % of the trial budget (CPU time)"),
+        Peer(
+            "DQN",
+            "dqn",
+            trial_share=dqn_share,
+            note="" if dqn_share == 1.0 else f"{dqn_share:.0%} of the trial budget (CPU time)",
+        ),
     ]
 
 
@@ -85,15 +98,40 @@ def _timed_step(agent: Any, every: int, samples: list[int]) -> Callable[..., int
     return timed
 
 
-def run_peer(task: str, pi: int, seed: int, out: str, quick: bool) -> dict[str, Any]:
-    peer = peers_for(task)[pi]
+def budget(task: str, quick: bool = False, trials: dict[str, int] | None = None) -> int:
+    """The task's trial budget: ``trials[task]`` if given, else the default (or quick) one."""
     spec = TASKS[task]
-    cfg = run_config.load(spec.get("file", task))
-    trials = spec["quick"] if quick else spec["trials"]
-    trials = max(1, int(trials * peer.trial_share))
+    n = (trials or {}).get(task) or (spec["quick"] if quick else spec["trials"])
+    if n < 1:
+        raise ValueError(f"trial budget for {task} must be >= 1, got {n}")
+    return int(n)
+
+
+def _peer_dir(out: str | Path, task: str, peer: Peer) -> Path:
+    return Path(out) / task / peer.name.replace(" ", "_").replace(",", "")
+
+
+def run_peer(
+    task: str,
+    pi: int,
+    seed: int,
+    out: str,
+    trials: int,
+    dqn_share: float = DQN_SHARE,
+    resume: bool = False,
+) -> dict[str, Any]:
+    """One (task, learner, seed) run of ``trials`` budget trials; its summary.json is written
+    at the end (with ``resume``, a finished run with the same trial count is read back)."""
+    peer = peers_for(task, dqn_share)[pi]
+    cfg = run_config.load(TASKS[task].get("file", task))
+    trials = peer.trials(trials)
     cfg = cfg.replace(trials=trials, merge_every=cfg.merge_every)
     cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
-    d = Path(out) / task / peer.name.replace(" ", "_").replace(",", "") / f"seed{seed}"
+    d = _peer_dir(out, task, peer) / f"seed{seed}"
+    if resume and (d / "summary.json").exists():
+        old = json.loads((d / "summary.json").read_text())
+        if old.get("trials") == trials or ("skipped" in old and dqn_available()):
+            return old
     d.mkdir(parents=True, exist_ok=True)
     if peer.kind == "dqn":
         why = dqn_available()
@@ -150,18 +188,32 @@ def _decision_cost(agent: Any, world: Any, task: Any, n: int = 2000) -> float:
     return float(np.median(ts))
 
 
+DQN_ENVS = 4  # worlds stepped side by side: one batched forward pass for all of them
+
+
 def _run_dqn(
-    cfg: run_config.RunConfig, peer: Peer, task: str, seed: int, d: Path
+    cfg: run_config.RunConfig, peer: Peer, task: str, seed: int, d: Path, n_envs: int = DQN_ENVS
 ) -> dict[str, Any]:
-    """DQN (Stable-Baselines3) on the task wrapper, stopped after the trial budget."""
+    """DQN (Stable-Baselines3) on the task wrapper, stopped after the trial budget.
+
+    Exploration follows the tabular learners' schedule in trials (``LearnerConfig.epsilon`` of
+    the number of finished trials), not SB3's schedule in steps: the trial count is what the
+    comparison holds equal. ``n_envs`` worlds run side by side (SB3's DummyVecEnv) with one
+    gradient step per 4 transitions, as SB3's default with one world (``train_freq=4``); the
+    learning-step cost is reported per transition. One gradient step costs ~2 ms on this
+    machine (torch's per-op overhead on a 64x64 MLP), so DQN is ~0.6 ms per transition.
+    """
     import gymnasium as gym
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     torch.set_num_threads(1)
-    world = cfg.make_world()
-    env = TaskEnv(world, cfg)
+    worlds = [cfg.make_world() for _ in range(n_envs)]
+    venv = DummyVecEnv(
+        [lambda w=w: gym.wrappers.RecordEpisodeStatistics(TaskEnv(w, cfg)) for w in worlds]
+    )
     trials = cfg.trials
     rows: list[tuple[int, float, bool]] = []
     learn_ns: list[int] = []
@@ -174,10 +226,10 @@ def _run_dqn(
         def _on_step(self) -> bool:
             now = time.perf_counter_ns()
             if self.n_calls % 25 == 0:
-                learn_ns.append(now - self.t)
+                learn_ns.append((now - self.t) // n_envs)
             self.t = now
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                if done:
+                if done and len(rows) < trials:
                     ep = info.get("episode", {})
                     rows.append(
                         (
@@ -191,23 +243,26 @@ def _run_dqn(
     t0 = time.perf_counter()
     model = DQN(
         "MlpPolicy",
-        gym.wrappers.RecordEpisodeStatistics(env),
+        venv,
         seed=seed,
         learning_rate=1e-3,
         buffer_size=50_000,
         learning_starts=1000,
         batch_size=64,
         gamma=cfg.learner.gamma,
-        train_freq=4,
+        train_freq=4,  # vector steps: 4 * n_envs transitions ...
+        gradient_steps=n_envs,  # ... then n_envs gradient steps: 1 per 4 transitions
         target_update_interval=500,
-        exploration_fraction=0.5,
-        exploration_final_eps=cfg.learner.epsilon_end,
         policy_kwargs={"net_arch": [64, 64]},
         device="cpu",
         verbose=0,
     )
-    model.learn(total_timesteps=trials * cfg.max_steps, callback=Stop())
+    model.exploration_schedule = lambda _progress: cfg.learner.epsilon(len(rows))
+    # an upper bound (every trial at the step limit, n_envs trials cut short at the end): the
+    # callback stops at the trial budget; nothing else reads the step schedule
+    model.learn(total_timesteps=(trials + n_envs) * cfg.max_steps, callback=Stop())
     wall = time.perf_counter() - t0
+    env = TaskEnv(worlds[0], cfg)
     obs, _ = env.reset()
     clock = time.perf_counter_ns
     ts = []
@@ -218,7 +273,8 @@ def _run_dqn(
         obs, _, term, trunc, _ = env.step(int(a))
         if term or trunc:
             obs, _ = env.reset()
-    world.close()
+    for w in worlds:
+        w.close()
     params = sum(p.numel() for p in model.policy.q_net.parameters())
     res = [TrialResult(i + 1, n, r, ok, params, float("nan")) for i, (n, r, ok) in enumerate(rows)]
 
@@ -276,58 +332,108 @@ class TaskEnv:
         return _Env()
 
 
+def parse_trials(text: str | None) -> dict[str, int]:
+    """``critical_maze=3000,peg=5000`` -> {task: budget}; names the bad part on error."""
+    out: dict[str, int] = {}
+    for part in filter(None, (p.strip() for p in (text or "").split(","))):
+        name, sep, value = part.partition("=")
+        if not sep or name not in TASKS or not value.isdigit() or int(value) < 1:
+            raise ValueError(
+                f"bad trial budget {part!r}: expected task=N with a task in {', '.join(TASKS)}"
+            )
+        out[name] = int(value)
+    return out
+
+
 def run_peers(
     seeds: int,
     out: str | os.PathLike[str],
     tasks: list[str] | None = None,
     jobs: int | None = None,
     quick: bool = False,
+    trials: dict[str, int] | None = None,
+    dqn_share: float = DQN_SHARE,
+    resume: bool = False,
 ) -> Path:
+    """Every (task, learner, seed) in a process pool, the longest runs first; PEERS.md."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = tasks or list(TASKS)
     for t in tasks:
         if t not in TASKS:
             raise ValueError(f"unknown task {t!r} for peers (known: {', '.join(TASKS)})")
-    jobs_list = [(t, pi, s) for t in tasks for pi in range(len(peers_for(t))) for s in range(seeds)]
+    budgets = {t: budget(t, quick, trials) for t in tasks}
+
+    def cost(job: tuple[str, int, int]) -> float:
+        t, pi, _ = job
+        p = peers_for(t, dqn_share)[pi]
+        return (
+            _COST[p.kind]
+            * p.trials(budgets[t])
+            * run_config.load(TASKS[t].get("file", t)).max_steps
+        )
+
+    jobs_list = [
+        (t, pi, s)
+        for t in tasks
+        for pi in range(len(peers_for(t, dqn_share)))
+        for s in range(seeds)
+    ]
+    jobs_list.sort(key=cost, reverse=True)
     t0 = time.perf_counter()
     results = []
     from .runner import Progress
 
     bar = Progress(len(jobs_list), "peers")
     with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        futs = [pool.submit(run_peer, t, pi, s, str(out), quick) for t, pi, s in jobs_list]
+        futs = [
+            pool.submit(run_peer, t, pi, s, str(out), budgets[t], dqn_share, resume)
+            for t, pi, s in jobs_list
+        ]
         for f in as_completed(futs):
             r = f.result()
             results.append(r)
             bar.update(len(results), f"{r['task']} {r['peer']} seed {r['seed']}", force=True)
     wall = time.perf_counter() - t0
     (out / "peers.json").write_text(json.dumps(results, indent=1))
-    return _report(out, tasks, results, wall, seeds, quick)
+    return _report(out, tasks, results, wall, seeds, quick, budgets, dqn_share)
 
 
 def _report(
-    out: Path, tasks: list[str], results: list[dict[str, Any]], wall: float, seeds: int, quick: bool
+    out: Path,
+    tasks: list[str],
+    results: list[dict[str, Any]],
+    wall: float,
+    seeds: int,
+    quick: bool,
+    budgets: dict[str, int],
+    dqn_share: float = DQN_SHARE,
 ) -> Path:
     lines = [
         "# TD-AVQ and its peers",
         "",
         f"{seeds} seeds per learner{' (quick mode)' if quick else ''}; wall time "
-        f"{wall / 60:.1f} min for all of it. Solved: success ≥ {SOLVED:.0%} over a seed's "
-        "last 100 trials. Medians over seeds; costs measured in the same run "
-        "(µs, median).",
+        f"{wall / 60:.1f} min for this invocation, "
+        f"{sum(r.get('wall_s', 0.0) for r in results) / 60:.0f} core-minutes summed over the "
+        "runs (runs finished earlier are read back with --resume). "
+        f"Solved: success ≥ {SOLVED:.0%} over a seed's last 100 trials. Medians over seeds; "
+        "costs measured in the same run (µs, median). Every learner's exploration decays "
+        "linearly over 80 % of its trials.",
         "",
     ]
     for task in tasks:
         lines += [
             f"## {task}",
             "",
+            f"Trial budget {budgets[task]} (at most "
+            f"{run_config.load(TASKS[task].get('file', task)).max_steps} steps each).",
+            "",
             "| learner | trials | solved | first success | 90 % at trial | final steps "
             "(solved) | memory | decision µs | learning step µs | wall s/seed | note |",
             "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         series: dict[str, list[np.ndarray]] = {}
-        for peer in peers_for(task):
+        for peer in peers_for(task, dqn_share):
             rs = [r for r in results if r["task"] == task and r["peer"] == peer.name]
             if not rs:
                 continue
@@ -352,7 +458,7 @@ def _report(
                 f"{rs[0]['memory_kind']} | {med('decide_us', fmt='{:.1f}')} | "
                 f"{med('learn_us', fmt='{:.1f}')} | {med('wall_s')} | {peer.note} |"
             )
-            d = out / task / peer.name.replace(" ", "_").replace(",", "")
+            d = _peer_dir(out, task, peer)
             series[peer.name] = [
                 np.load(p).astype(float) for p in sorted(d.glob("seed*/success.npy"))
             ]

@@ -1,8 +1,11 @@
 """The peers comparison end to end (quick mode), and DQN when the baselines extra is there."""
 
+import json
+
+import numpy as np
 import pytest
 
-from tdavq_ros.peers import dqn_available, peers_for, run_peer, run_peers
+from tdavq_ros.peers import dqn_available, parse_trials, peers_for, run_peer, run_peers
 
 
 def test_peers_quick_writes_table_and_figure(tmp_path):
@@ -16,13 +19,32 @@ def test_peers_quick_writes_table_and_figure(tmp_path):
 
 def test_every_peer_reports_costs_and_memory(tmp_path):
     names = [p.name for p in peers_for("peg")]
-    r = run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), True)
+    r = run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 60)
     assert r["learn_us"] > 0 and r["decide_us"] > 0 and r["memory"] > 0
     assert r["memory_kind"] == "weights touched" and r["trials"] == 60
+    # --resume reads a finished run back instead of running it again
+    (tmp_path / "peg" / "tiles_5x" / "seed0" / "summary.json").write_text(
+        json.dumps({**r, "marker": 1})
+    )
+    assert run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 60, resume=True)["marker"]
+    assert "marker" not in run_peer(
+        "peg", names.index("tiles 5x"), 0, str(tmp_path), 30, resume=True
+    )
+
+
+def test_trial_budgets_parse_and_name_the_bad_part():
+    assert parse_trials("critical_maze=3000, peg=50") == {"critical_maze": 3000, "peg": 50}
+    assert parse_trials(None) == {}
+    for bad in ("maze=10", "peg=0", "peg", "peg=x"):
+        with pytest.raises(ValueError, match=bad.split("=")[0]):
+            parse_trials(bad)
+    with pytest.raises(ValueError, match="dqn_share"):
+        peers_for("peg", dqn_share=0.0)
 
 
 @pytest.mark.skipif(dqn_available() is not None, reason=str(dqn_available()))
 def test_dqn_runs_through_the_same_task_wrapper(tmp_path):
     names = [p.name for p in peers_for("critical_maze")]
-    r = run_peer("critical_maze", names.index("DQN"), 0, str(tmp_path), True)
-    assert r["memory_kind"] == "parameters" and r["memory"] > 1000 and r["trials"] >= 1
+    r = run_peer("critical_maze", names.index("DQN"), 0, str(tmp_path), 60, dqn_share=0.1)
+    assert r["memory_kind"] == "parameters" and r["memory"] > 1000 and r["trials"] == 6
+    assert len(np.load(tmp_path / "critical_maze" / "DQN" / "seed0" / "success.npy")) == 6
