@@ -240,3 +240,32 @@ def curves(
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, path)
+
+
+def costs(
+    rows: dict[str, tuple[float, float]],
+    path: str | os.PathLike[str],
+    title: str,
+    budget_us: float | None = None,
+    budget_label: str = "",
+) -> None:
+    """Horizontal bars per learner: decision and learning-step cost (µs, log scale)."""
+    names = list(rows)
+    y = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(7, 0.5 * len(names) + 1.2))
+    for k, (label, off) in enumerate((("decision", -0.2), ("learning step", 0.2))):
+        v = [rows[n][k] for n in names]
+        ax.barh(y + off, v, height=0.38, color=f"C{k}", label=label)
+        for yi, vi in zip(y, v):
+            if vi == vi:
+                ax.text(vi * 1.05, yi + off, f"{vi:.3g}", va="center", fontsize=7)
+    if budget_us is not None:
+        ax.axvline(budget_us, color="C3", ls="--", lw=1, label=budget_label)
+    ax.set_yticks(y, names)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("µs (median)")
+    ax.set_title(title)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3, axis="x")
+    _save(fig, path)

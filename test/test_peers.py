@@ -5,7 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from tdavq_ros.peers import dqn_available, parse_trials, peers_for, run_peer, run_peers
+from tdavq_ros.peers import (
+    dqn_available,
+    parse_trials,
+    peers_for,
+    run_peer,
+    run_peers,
+    verdict,
+)
 
 
 def test_peers_quick_writes_table_and_figure(tmp_path):
@@ -14,6 +21,8 @@ def test_peers_quick_writes_table_and_figure(tmp_path):
     for name in ("TD-AVQ", "uniform grid", "grid, optimistic", "tiles 2x", "tiles 5x", "DQN"):
         assert f"| {name} |" in text, name
     assert (tmp_path / "peers_critical_maze.png").stat().st_size > 1000
+    assert (tmp_path / "peers_critical_maze_costs.png").stat().st_size > 1000
+    assert "Most seeds solved:" in text
     assert "cells" in text and "weights touched" in text
 
 
@@ -48,3 +57,20 @@ def test_dqn_runs_through_the_same_task_wrapper(tmp_path):
     r = run_peer("critical_maze", names.index("DQN"), 0, str(tmp_path), 60, dqn_share=0.1)
     assert r["memory_kind"] == "parameters" and r["memory"] > 1000 and r["trials"] == 6
     assert len(np.load(tmp_path / "critical_maze" / "DQN" / "seed0" / "success.npy")) == 6
+
+
+def _row(solved, t90=-1, steps=float("nan")):
+    return {"solved": solved, "trial_90pct": t90, "final_steps": steps}
+
+
+def test_verdict_says_where_a_peer_beats_tdavq():
+    td = [_row(True, 800, 70), _row(False)]
+    text = " ".join(verdict({"TD-AVQ": td, "grid": [_row(False), _row(False)]}))
+    assert "Most seeds solved: TD-AVQ (1/2)" in text and "No peer beats" in text
+    text = " ".join(verdict({"TD-AVQ": td, "tiles": [_row(True, 300, 60), _row(True, 400, 65)]}))
+    assert "tiles solves more seeds (2 vs 1)" in text
+    text = " ".join(verdict({"TD-AVQ": td, "tiles": [_row(True, 300, 90), _row(False)]}))
+    assert "tiles reaches 90 % sooner (trial 300 vs 800)" in text and "shorter" not in text
+    assert (
+        verdict({"TD-AVQ": [_row(False)], "grid": [_row(False)]})[0] == "No learner solved a seed."
+    )

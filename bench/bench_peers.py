@@ -1,0 +1,59 @@
+"""What the peers comparison costs: µs per transition of each learner on each task, and the
+projected wall time of ``tdavq experiment peers`` against the issue's 60-minute target.
+
+    python bench/bench_peers.py [--trials 10] [--seeds 10] [--jobs 2] [--budgets task=N,...]
+
+Each learner runs a few early trials (exploration near 1, so every trial runs to the step
+limit: the cost of a learner that has not solved the task, which is what dominates the
+comparison) through the same code path as the experiment (``peers.run_peer``), and the figure
+is wall time / transitions, world and task included. The projection multiplies it by every
+trial of the budget at the step limit, so it is an upper bound for learners that solve the
+task (their trials get shorter), and divides by the number of parallel jobs. DQN's early
+trials are cheaper than its late ones (random actions need no forward pass, and no gradient
+step is taken before 1000 transitions), so its figure is a lower bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+
+import numpy as np
+
+from tdavq_ros import peers, run_config
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=10, help="trials measured per learner")
+    ap.add_argument("--seeds", type=int, default=10, help="seeds of the projected run")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel jobs of the projected run")
+    ap.add_argument("--budgets", default=None, help="trial budgets, e.g. critical_maze=3000")
+    ap.add_argument("--dqn-share", type=float, default=peers.DQN_SHARE)
+    args = ap.parse_args()
+    budgets = peers.parse_trials(args.budgets)
+    total = 0.0
+    print(f"{'task':14s} {'learner':18s} {'us/transition':>14s} {'budget':>7s} {'s/seed max':>11s}")
+    with tempfile.TemporaryDirectory() as out:
+        for task in peers.TASKS:
+            cap = run_config.load(peers.TASKS[task].get("file", task)).max_steps
+            for pi, p in enumerate(peers.peers_for(task, args.dqn_share)):
+                if p.kind == "dqn" and peers.dqn_available():
+                    print(f"{task:14s} {p.name:18s} skipped: {peers.dqn_available()}")
+                    continue
+                n = max(args.trials, int(np.ceil(args.trials / p.trial_share)))
+                r = peers.run_peer(task, pi, 0, out, n, args.dqn_share)
+                us = r["wall_s"] / r["total_steps"] * 1e6
+                full = p.trials(peers.budget(task, trials=budgets))
+                s = full * cap * us / 1e6
+                total += s
+                print(f"{task:14s} {p.name:18s} {us:14.1f} {full:7d} {s:11.0f}", flush=True)
+    proj = total * args.seeds / args.jobs / 60
+    print(
+        f"projected: {args.seeds} seeds on {args.jobs} jobs <= {proj:.0f} min "
+        f"(target 60 min: {'met' if proj <= 60 else 'not met'} by this upper bound)"
+    )
+
+
+if __name__ == "__main__":
+    main()
