@@ -98,6 +98,7 @@ def _experiment(args: argparse.Namespace) -> int:
             trials=parse_trials(args.trials),
             dqn_share=args.dqn_share,
             resume=args.resume,
+            learners=[n.strip() for n in args.learners.split(",")] if args.learners else None,
         )
         print(f"peers: table in {rep}")
         return 0
@@ -164,6 +165,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.1,
         help="peers only: DQN's fraction of the trial budget (default: 0.1)",
+    )
+    e.add_argument(
+        "--learners",
+        default=None,
+        help='peers only: comma-separated learner names, e.g. "TD-AVQ,DQN" (default: all)',
     )
     e.add_argument(
         "--resume",

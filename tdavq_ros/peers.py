@@ -354,8 +354,11 @@ def run_peers(
     trials: dict[str, int] | None = None,
     dqn_share: float = DQN_SHARE,
     resume: bool = False,
+    learners: list[str] | None = None,
 ) -> Path:
-    """Every (task, learner, seed) in a process pool, the longest runs first; PEERS.md."""
+    """Every (task, learner, seed) in a process pool, the longest runs first; PEERS.md.
+
+    ``learners`` picks some of the learners by name (default: all of them)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = tasks or list(TASKS)
@@ -373,10 +376,16 @@ def run_peers(
             * run_config.load(TASKS[t].get("file", t)).max_steps
         )
 
+    names = [p.name for p in peers_for(tasks[0], dqn_share)]
+    chosen = learners or names
+    for name in chosen:
+        if name not in names:
+            raise ValueError(f"unknown learner {name!r} for peers (known: {', '.join(names)})")
     jobs_list = [
         (t, pi, s)
         for t in tasks
-        for pi in range(len(peers_for(t, dqn_share)))
+        for pi, p in enumerate(peers_for(t, dqn_share))
+        if p.name in chosen
         for s in range(seeds)
     ]
     jobs_list.sort(key=cost, reverse=True)

@@ -74,3 +74,8 @@ def test_verdict_says_where_a_peer_beats_tdavq():
     assert (
         verdict({"TD-AVQ": [_row(False)], "grid": [_row(False)]})[0] == "No learner solved a seed."
     )
+
+
+def test_unknown_learner_is_named(tmp_path):
+    with pytest.raises(ValueError, match="'SAC'"):
+        run_peers(1, tmp_path, tasks=["peg"], quick=True, learners=["SAC"])
