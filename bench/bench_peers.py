@@ -6,11 +6,12 @@ projected wall time of ``tdavq experiment peers`` against the issue's 60-minute 
 Each learner runs a few early trials (exploration near 1, so every trial runs to the step
 limit: the cost of a learner that has not solved the task, which is what dominates the
 comparison) through the same code path as the experiment (``peers.run_peer``), and the figure
-is wall time / transitions, world and task included. The projection multiplies it by every
-trial of the budget at the step limit, so it is an upper bound for learners that solve the
-task (their trials get shorter), and divides by the number of parallel jobs. DQN's early
-trials are cheaper than its late ones (random actions need no forward pass, and no gradient
-step is taken before 1000 transitions), so its figure is a lower bound.
+is the marginal wall time per transition (runs of n and 2n trials), world and task included.
+The projection multiplies it by every trial of the budget at the step limit, so it is an
+upper bound for learners that solve the task (their trials get shorter), and divides by the
+number of parallel jobs. DQN's early trials are cheaper than its late ones (random actions
+need no forward pass, and no gradient step is taken before 1000 transitions), so its figure
+is a lower bound.
 """
 
 from __future__ import annotations
@@ -41,9 +42,13 @@ def main() -> None:
                 if p.kind == "dqn" and peers.dqn_available():
                     print(f"{task:14s} {p.name:18s} skipped: {peers.dqn_available()}")
                     continue
+                # marginal cost: runs of n and 2n trials, so set-up and the decision-cost
+                # measurement at the end cancel out
                 n = max(args.trials, int(np.ceil(args.trials / p.trial_share)))
-                r = peers.run_peer(task, pi, 0, out, n, args.dqn_share)
-                us = r["wall_s"] / r["total_steps"] * 1e6
+                r1 = peers.run_peer(task, pi, 0, out, n, args.dqn_share)
+                r2 = peers.run_peer(task, pi, 1, out, 2 * n, args.dqn_share)
+                steps = r2["total_steps"] - r1["total_steps"]
+                us = (r2["wall_s"] - r1["wall_s"]) / max(steps, 1) * 1e6
                 full = p.trials(peers.budget(task, trials=budgets))
                 s = full * cap * us / 1e6
                 total += s

@@ -420,7 +420,8 @@ def _med(rows: list[dict[str, Any]], key: str, fmt: str = "{:.0f}", counted: boo
 
 def verdict(rows: dict[str, list[dict[str, Any]]]) -> list[str]:
     """Sentences from the measured rows: who solved most seeds, and every place a peer beats
-    TD-AVQ (more seeds solved, or as many and 90 % reached sooner, or fewer steps)."""
+    TD-AVQ (more seeds solved; as many and 90 % reached sooner or fewer steps; or 90 % reached
+    sooner somewhere though not held)."""
     if not rows:
         return []
 
@@ -446,10 +447,16 @@ def verdict(rows: dict[str, list[dict[str, Any]]]) -> list[str]:
         if name == td:
             continue
         a, b = n_solved(name), n_solved(td)
+        t_p, t_td = median(name, "trial_90pct"), median(td, "trial_90pct")
         if a > b:
             wins.append(f"{name} solves more seeds ({a} vs {b})")
+        elif a < b and t_p < t_td:  # reached 90 % somewhere, sooner, without holding it
+            k = sum(r["trial_90pct"] >= 0 for r in rows[name])
+            wins.append(
+                f"{name} reaches 90 % sooner in {k}/{len(rows[name])} seeds (trial {t_p:.0f} vs "
+                f"{t_td:.0f}) but holds it in fewer ({a} solved vs {b})"
+            )
         elif a == b > 0:
-            t_p, t_td = median(name, "trial_90pct"), median(td, "trial_90pct")
             if t_p < t_td:
                 wins.append(f"{name} reaches 90 % sooner (trial {t_p:.0f} vs {t_td:.0f})")
             s_p = float(np.median([r["final_steps"] for r in rows[name] if r["solved"]]))

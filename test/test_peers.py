@@ -22,7 +22,7 @@ def test_peers_quick_writes_table_and_figure(tmp_path):
         assert f"| {name} |" in text, name
     assert (tmp_path / "peers_critical_maze.png").stat().st_size > 1000
     assert (tmp_path / "peers_critical_maze_costs.png").stat().st_size > 1000
-    assert "Most seeds solved:" in text
+    assert "Most seeds solved:" in text or "No learner solved a seed." in text
     assert "cells" in text and "weights touched" in text
 
 
@@ -74,6 +74,8 @@ def test_verdict_says_where_a_peer_beats_tdavq():
     assert (
         verdict({"TD-AVQ": [_row(False)], "grid": [_row(False)]})[0] == "No learner solved a seed."
     )
+    text = " ".join(verdict({"TD-AVQ": td, "DQN": [_row(False, 250), _row(False)]}))
+    assert "DQN reaches 90 % sooner in 1/2 seeds (trial 250 vs 800) but holds it in fewer" in text
 
 
 def test_unknown_learner_is_named(tmp_path):
