@@ -86,7 +86,7 @@ def _experiment(args: argparse.Namespace) -> int:
 
     out = Path(args.out or f"runs/{args.name}")
     if args.name == "peers":
-        from .peers import parse_trials, run_peers
+        from .peers import parse_overrides, parse_trials, run_peers
 
         tasks = [t.strip() for t in args.tasks.split(",")] if args.tasks else None
         rep = run_peers(
@@ -99,6 +99,7 @@ def _experiment(args: argparse.Namespace) -> int:
             dqn_share=args.dqn_share,
             resume=args.resume,
             learners=[n.strip() for n in args.learners.split(",")] if args.learners else None,
+            overrides=parse_overrides(args.set),
         )
         print(f"peers: table in {rep}")
         return 0
@@ -170,6 +171,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--learners",
         default=None,
         help='peers only: comma-separated learner names, e.g. "TD-AVQ,DQN" (default: all)',
+    )
+    e.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="peers only: a numeric learner setting for every learner, e.g. gamma=0.99",
     )
     e.add_argument(
         "--resume",

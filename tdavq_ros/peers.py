@@ -119,6 +119,7 @@ def run_peer(
     trials: int,
     dqn_share: float = DQN_SHARE,
     resume: bool = False,
+    overrides: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """One (task, learner, seed) run of ``trials`` budget trials; its summary.json is written
     at the end (with ``resume``, a finished run with the same trial count is read back)."""
@@ -127,10 +128,13 @@ def run_peer(
     trials = peer.trials(trials)
     cfg = cfg.replace(trials=trials, merge_every=cfg.merge_every)
     cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
+    if overrides:
+        cfg = cfg.with_learner(**overrides)
     d = _peer_dir(out, task, peer) / f"seed{seed}"
     if resume and (d / "summary.json").exists():
         old = json.loads((d / "summary.json").read_text())
-        if old.get("trials") == trials or ("skipped" in old and dqn_available()):
+        same = old.get("trials") == trials and old.get("overrides", {}) == (overrides or {})
+        if same or ("skipped" in old and dqn_available()):
             return {**old, "resumed": True}
     d.mkdir(parents=True, exist_ok=True)
     if peer.kind == "dqn":
@@ -139,7 +143,7 @@ def run_peer(
             r = {"peer": peer.name, "task": task, "seed": seed, "skipped": why}
             (d / "summary.json").write_text(json.dumps(r))
             return r
-        return _run_dqn(cfg, peer, task, seed, d)
+        return _run_dqn(cfg, peer, task, seed, d, overrides=overrides)
     if peer.kind != "tdavq":
         cfg = cfg.replace(learner_kind=peer.kind, tiles=peer.tiles)
     t0 = time.perf_counter()
@@ -164,6 +168,8 @@ def run_peer(
         learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
         decide_us=decide_ns / 1e3,
         note=peer.note,
+        overrides=overrides or {},
+        gamma=cfg.learner.gamma,
     )
     np.save(d / "steps.npy", np.array([r.steps for r in results]))
     np.save(d / "success.npy", np.array([r.success for r in results]))
@@ -192,7 +198,13 @@ DQN_ENVS = 4  # worlds stepped side by side: one batched forward pass for all of
 
 
 def _run_dqn(
-    cfg: run_config.RunConfig, peer: Peer, task: str, seed: int, d: Path, n_envs: int = DQN_ENVS
+    cfg: run_config.RunConfig,
+    peer: Peer,
+    task: str,
+    seed: int,
+    d: Path,
+    n_envs: int = DQN_ENVS,
+    overrides: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """DQN (Stable-Baselines3) on the task wrapper, stopped after the trial budget.
 
@@ -291,6 +303,8 @@ def _run_dqn(
         learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
         decide_us=float(np.median(ts)) / 1e3,
         note=peer.note,
+        overrides=overrides or {},
+        gamma=cfg.learner.gamma,
     )
     np.save(d / "steps.npy", np.array([n for n, _, _ in rows]))
     np.save(d / "success.npy", np.array([ok for _, _, ok in rows]))
@@ -345,6 +359,33 @@ def parse_trials(text: str | None) -> dict[str, int]:
     return out
 
 
+def parse_overrides(items: list[str] | None) -> dict[str, float]:
+    """``["gamma=0.99"]`` -> {"gamma": 0.99}: numeric learner parameters set for every learner
+    (a probe beyond the task file); names the bad item on error."""
+    from dataclasses import fields
+
+    from .core import LearnerConfig
+
+    numeric = {
+        f.name: int if f.type == "int" else float
+        for f in fields(LearnerConfig)
+        if f.type in ("float", "int") and f.name not in ("dim", "n_actions")  # the task's
+    }
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep or name not in numeric:
+                raise ValueError
+            out[name] = numeric[name](value)
+        except ValueError:
+            raise ValueError(
+                f"bad learner setting {item!r}: expected name=number with a name in "
+                f"{', '.join(sorted(numeric))}"
+            ) from None
+    return out
+
+
 def run_peers(
     seeds: int,
     out: str | os.PathLike[str],
@@ -355,6 +396,7 @@ def run_peers(
     dqn_share: float = DQN_SHARE,
     resume: bool = False,
     learners: list[str] | None = None,
+    overrides: dict[str, float] | None = None,
 ) -> Path:
     """Every (task, learner, seed) in a process pool, the longest runs first; PEERS.md.
 
@@ -396,7 +438,7 @@ def run_peers(
     bar = Progress(len(jobs_list), "peers")
     with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
         futs = [
-            pool.submit(run_peer, t, pi, s, str(out), budgets[t], dqn_share, resume)
+            pool.submit(run_peer, t, pi, s, str(out), budgets[t], dqn_share, resume, overrides)
             for t, pi, s in jobs_list
         ]
         for f in as_completed(futs):
@@ -405,7 +447,7 @@ def run_peers(
             bar.update(len(results), f"{r['task']} {r['peer']} seed {r['seed']}", force=True)
     wall = time.perf_counter() - t0
     (out / "peers.json").write_text(json.dumps(results, indent=1))
-    return _report(out, tasks, results, wall, seeds, quick, budgets, dqn_share)
+    return _report(out, tasks, results, wall, seeds, quick, budgets, dqn_share, overrides)
 
 
 def _med(rows: list[dict[str, Any]], key: str, fmt: str = "{:.0f}", counted: bool = False) -> str:
@@ -479,6 +521,7 @@ def _report(
     quick: bool,
     budgets: dict[str, int],
     dqn_share: float = DQN_SHARE,
+    overrides: dict[str, float] | None = None,
 ) -> Path:
     lines = [
         "# TD-AVQ and its peers",
@@ -490,7 +533,14 @@ def _report(
         "from an earlier invocation with --resume). "
         f"Solved: success ≥ {SOLVED:.0%} over a seed's last 100 trials. Medians over seeds; "
         "costs measured in the same run (µs, median). Every learner's exploration decays "
-        "linearly over 80 % of its trials.",
+        "linearly over 80 % of its trials."
+        + (
+            " Learner settings changed from the task files for every learner: "
+            + ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
+            + "."
+            if overrides
+            else ""
+        ),
         "",
         "Decision: one greedy action on states of a rollout. Learning step: the learner's "
         "step (choose the next action and update), timed on every 25th step; for DQN one "

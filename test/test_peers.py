@@ -7,6 +7,7 @@ import pytest
 
 from tdavq_ros.peers import (
     dqn_available,
+    parse_overrides,
     parse_trials,
     peers_for,
     run_peer,
@@ -81,3 +82,29 @@ def test_verdict_says_where_a_peer_beats_tdavq():
 def test_unknown_learner_is_named(tmp_path):
     with pytest.raises(ValueError, match="'SAC'"):
         run_peers(1, tmp_path, tasks=["peg"], quick=True, learners=["SAC"])
+
+
+def test_learner_settings_for_every_learner():
+    assert parse_overrides(["gamma=0.99", "epsilon_decay_trials=50"]) == {
+        "gamma": 0.99,
+        "epsilon_decay_trials": 50,
+    }
+    for bad in ("scale=1", "dim=3", "gamma", "gamma=x"):
+        with pytest.raises(ValueError, match=bad.split("=")[0]):
+            parse_overrides([bad])
+
+
+def test_settings_reach_the_run_and_its_summary(tmp_path):
+    names = [p.name for p in peers_for("critical_maze")]
+    r = run_peer("critical_maze", names.index("uniform grid"), 0, str(tmp_path), 3, overrides={})
+    r2 = run_peer(
+        "critical_maze",
+        names.index("uniform grid"),
+        0,
+        str(tmp_path),
+        3,
+        resume=True,
+        overrides={"gamma": 0.99},
+    )
+    assert r["overrides"] == {} and r2["overrides"] == {"gamma": 0.99} and "resumed" not in r2
+    assert r["gamma"] == 0.95 and r2["gamma"] == 0.99  # the learner was built with it
