@@ -21,7 +21,7 @@ import tempfile
 
 import numpy as np
 
-from tdavq_ros import peers, run_config
+from tdavq_ros import peers
 
 
 def main() -> None:
@@ -37,7 +37,7 @@ def main() -> None:
     print(f"{'task':14s} {'learner':18s} {'us/transition':>14s} {'budget':>7s} {'s/seed max':>11s}")
     with tempfile.TemporaryDirectory() as out:
         for task in peers.TASKS:
-            cap = run_config.load(peers.TASKS[task].get("file", task)).max_steps
+            cap = peers.task_config(task).max_steps
             for pi, p in enumerate(peers.peers_for(task, args.dqn_share)):
                 if p.kind == "dqn" and peers.dqn_available():
                     print(f"{task:14s} {p.name:18s} skipped: {peers.dqn_available()}")

@@ -48,11 +48,16 @@ class Peer:
         return max(1, int(budget * self.trial_share))
 
 
+def task_config(task: str) -> run_config.RunConfig:
+    """The run configuration of a peers task (its file in config/)."""
+    return run_config.load(TASKS[task].get("file", task))
+
+
 def peers_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     """The learners compared on a task (tile sizes in world units: 2 and 5 cells of the grid)."""
     if not 0.0 < dqn_share <= 1.0:
         raise ValueError(f"dqn_share must be in (0, 1], got {dqn_share}")
-    cfg = run_config.load(TASKS[task].get("file", task))
+    cfg = task_config(task)
     cell = np.asarray(cfg.grid["cell"])
     g = cfg.task.goal_reward
     return [
@@ -124,9 +129,9 @@ def run_peer(
     """One (task, learner, seed) run of ``trials`` budget trials; its summary.json is written
     at the end (with ``resume``, a finished run with the same trial count is read back)."""
     peer = peers_for(task, dqn_share)[pi]
-    cfg = run_config.load(TASKS[task].get("file", task))
+    cfg = task_config(task)
     trials = peer.trials(trials)
-    cfg = cfg.replace(trials=trials, merge_every=cfg.merge_every)
+    cfg = cfg.replace(trials=trials)
     cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
     if overrides:
         cfg = cfg.with_learner(**overrides)
@@ -157,14 +162,49 @@ def run_peer(
         decide_ns = _decision_cost(agent, world, task_obj)
     finally:
         world.close()
-    s = summarize(cfg, results, agent, time.perf_counter() - t0)
     memory = {"tdavq": "cells", "grid": "cells", "tiles": "weights touched"}[peer.kind]
+    return _finish(
+        cfg,
+        peer,
+        task,
+        seed,
+        d,
+        results,
+        agent.n_cells,
+        memory,
+        time.perf_counter() - t0,
+        learn_ns,
+        decide_ns,
+        overrides,
+    )
+
+
+def _finish(
+    cfg: run_config.RunConfig,
+    peer: Peer,
+    task: str,
+    seed: int,
+    d: Path,
+    results: list[TrialResult],
+    memory: int,
+    memory_kind: str,
+    wall: float,
+    learn_ns: list[int],
+    decide_ns: float,
+    overrides: dict[str, float] | None,
+) -> dict[str, Any]:
+    """The run's summary (``summarize`` + the peers fields) and its per-trial arrays, on disk."""
+
+    class _Memory:
+        n_cells = memory
+
+    s = summarize(cfg, results, _Memory(), wall)
     s.update(
         peer=peer.name,
         task=task,
         seed=seed,
-        memory=agent.n_cells,
-        memory_kind=memory,
+        memory=memory,
+        memory_kind=memory_kind,
         learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
         decide_us=decide_ns / 1e3,
         note=peer.note,
@@ -289,27 +329,20 @@ def _run_dqn(
         w.close()
     params = sum(p.numel() for p in model.policy.q_net.parameters())
     res = [TrialResult(i + 1, n, r, ok, params, float("nan")) for i, (n, r, ok) in enumerate(rows)]
-
-    class _Agent:
-        n_cells = params
-
-    s = summarize(cfg, res, _Agent(), wall)
-    s.update(
-        peer=peer.name,
-        task=task,
-        seed=seed,
-        memory=params,
-        memory_kind="parameters",
-        learn_us=float(np.median(learn_ns)) / 1e3 if learn_ns else float("nan"),
-        decide_us=float(np.median(ts)) / 1e3,
-        note=peer.note,
-        overrides=overrides or {},
-        gamma=cfg.learner.gamma,
+    return _finish(
+        cfg,
+        peer,
+        task,
+        seed,
+        d,
+        res,
+        params,
+        "parameters",
+        wall,
+        learn_ns,
+        float(np.median(ts)),
+        overrides,
     )
-    np.save(d / "steps.npy", np.array([n for n, _, _ in rows]))
-    np.save(d / "success.npy", np.array([ok for _, _, ok in rows]))
-    (d / "summary.json").write_text(json.dumps(s))
-    return s
 
 
 class TaskEnv:
@@ -408,17 +441,15 @@ def run_peers(
         if t not in TASKS:
             raise ValueError(f"unknown task {t!r} for peers (known: {', '.join(TASKS)})")
     budgets = {t: budget(t, quick, trials) for t in tasks}
+    lineup = {t: peers_for(t, dqn_share) for t in tasks}
+    max_steps = {t: task_config(t).max_steps for t in tasks}
 
     def cost(job: tuple[str, int, int]) -> float:
         t, pi, _ = job
-        p = peers_for(t, dqn_share)[pi]
-        return (
-            _COST[p.kind]
-            * p.trials(budgets[t])
-            * run_config.load(TASKS[t].get("file", t)).max_steps
-        )
+        p = lineup[t][pi]
+        return _COST[p.kind] * p.trials(budgets[t]) * max_steps[t]
 
-    names = [p.name for p in peers_for(tasks[0], dqn_share)]
+    names = [p.name for p in lineup[tasks[0]]]
     chosen = learners or names
     for name in chosen:
         if name not in names:
@@ -426,7 +457,7 @@ def run_peers(
     jobs_list = [
         (t, pi, s)
         for t in tasks
-        for pi, p in enumerate(peers_for(t, dqn_share))
+        for pi, p in enumerate(lineup[t])
         if p.name in chosen
         for s in range(seeds)
     ]
@@ -450,10 +481,15 @@ def run_peers(
     return _report(out, tasks, results, wall, seeds, quick, budgets, dqn_share, overrides)
 
 
+def _happened(rows: list[dict[str, Any]], key: str) -> list[float]:
+    """A per-seed number over the seeds that have it (None, NaN or -1: never happened)."""
+    return [r[key] for r in rows if r.get(key) is not None and r[key] == r[key] and r[key] != -1]
+
+
 def _med(rows: list[dict[str, Any]], key: str, fmt: str = "{:.0f}", counted: bool = False) -> str:
-    """Median of a per-seed number over the seeds that have it (-1 / NaN: never happened);
-    ``counted`` adds how many seeds that is, e.g. ``779 (4/5)``."""
-    v = [r[key] for r in rows if r.get(key) is not None and r[key] == r[key] and r[key] != -1]
+    """Median of a per-seed number over the seeds that have it; ``counted`` adds how many
+    seeds that is, e.g. ``779 (4/5)``."""
+    v = _happened(rows, key)
     if not v:
         return "–"
     text = fmt.format(np.median(v))
@@ -471,7 +507,7 @@ def verdict(rows: dict[str, list[dict[str, Any]]]) -> list[str]:
         return sum(r["solved"] for r in rows[name])
 
     def median(name: str, key: str) -> float:
-        v = [r[key] for r in rows[name] if r[key] is not None and r[key] == r[key] and r[key] >= 0]
+        v = _happened(rows[name], key)
         return float(np.median(v)) if v else float("nan")
 
     best = max(rows, key=n_solved)
@@ -553,8 +589,7 @@ def _report(
         lines += [
             f"## {task}",
             "",
-            f"Trial budget {budgets[task]} (at most "
-            f"{run_config.load(TASKS[task].get('file', task)).max_steps} steps each).",
+            f"Trial budget {budgets[task]} (at most {task_config(task).max_steps} steps each).",
             "",
             "| learner | trials | solved | last-100 success | first success | 90 % at trial "
             "| final steps (solved) | memory | decision µs | learning step µs | all-in µs/step "
