@@ -42,6 +42,15 @@ def _publish_all(node, ex, rec, n=N):
     return sent
 
 
+def _start_recorder(tmp_path, dom, *params):
+    """The recorder on the two test topics into tmp_path/bag, with extra ``name:=value``s."""
+    bag = tmp_path / "bag"
+    args = ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']"]
+    for p in params:
+        args += ["-p", p]
+    return start("recorder", args, dom, tmp_path / "rec.log"), bag
+
+
 def _read_rosbags(bag):
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
@@ -77,13 +86,7 @@ def _read_mcap(bag):
 @pytest.mark.parametrize("how", ["sigint", "sigterm"])
 def test_recorder_counts_and_two_independent_readers_agree(tmp_path, how):
     dom = new_domain()
-    bag = tmp_path / "bag"
-    rec = start(
-        "recorder",
-        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']"],
-        dom,
-        tmp_path / "rec.log",
-    )
+    rec, bag = _start_recorder(tmp_path, dom)
     try:
         with probe_node(dom) as (node, ex):
             sent = _publish_all(node, ex, rec)
@@ -110,13 +113,7 @@ def test_recorder_counts_and_two_independent_readers_agree(tmp_path, how):
 
 def test_kill_9_keeps_everything_flushed(tmp_path):
     dom = new_domain()
-    bag = tmp_path / "bag"
-    rec = start(
-        "recorder",
-        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']", "-p", "flush_period:=0.2"],
-        dom,
-        tmp_path / "rec.log",
-    )
+    rec, bag = _start_recorder(tmp_path, dom, "flush_period:=0.2")
     try:
         with probe_node(dom) as (node, ex):
             sent = _publish_all(node, ex, rec)
@@ -136,13 +133,7 @@ def test_kill_9_keeps_everything_flushed(tmp_path):
 
 def test_sqlite3_storage_option(tmp_path):
     dom = new_domain()
-    bag = tmp_path / "bag"
-    rec = start(
-        "recorder",
-        ["-p", f"out:={bag}", "-p", "topics:=['/t/pose','/t/array']", "-p", "storage:=sqlite3"],
-        dom,
-        tmp_path / "rec.log",
-    )
+    rec, bag = _start_recorder(tmp_path, dom, "storage:=sqlite3")
     try:
         with probe_node(dom) as (node, ex):
             sent = _publish_all(node, ex, rec, n=40)
