@@ -50,9 +50,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "planner = tdavq_ros.planner_node:main",
+            "planner = tdavq_ros.nodes.planner:main",
             "sim = sim_bridge.sim_node:main",
-            "recorder = tdavq_ros.recorder_node:main",
+            "recorder = tdavq_ros.nodes.recorder:main",
             "tdavq = tdavq_ros.cli:main",
         ],
     },

@@ -21,7 +21,7 @@ import tempfile
 
 import numpy as np
 
-from tdavq_ros import peers
+from tdavq_ros.experiments import peers
 
 
 def main() -> None:

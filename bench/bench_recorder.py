@@ -26,7 +26,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
-from tdavq_ros import ros_io
+from tdavq_ros.nodes import ros_io
 
 BIN = Path(sys.executable).parent
 TOPICS = {

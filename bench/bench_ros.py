@@ -27,7 +27,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from tdavq_ros import ros_io
+from tdavq_ros.nodes import ros_io
 
 BIN = Path(sys.executable).parent
 

@@ -16,9 +16,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from tdavq_ros import run_config
-from tdavq_ros.experiments import summarize
-from tdavq_ros.runner import train
+from tdavq_ros.experiments.paper import summarize
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import train
 
 RUN_KEYS = ("merge_every", "max_steps")
 

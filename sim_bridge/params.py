@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tdavq_ros.run_config import read_params as read_section
+from tdavq_ros.training.run_config import read_params as read_section
 
 SIM_NODE = "tdavq_sim"
 

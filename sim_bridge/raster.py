@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .worlds import MazeWorld, PegInHoleWorld
+    from sim_bridge.worlds import MazeWorld, PegInHoleWorld
 
 WALL = (60, 60, 70)
 FREE = (245, 245, 240)

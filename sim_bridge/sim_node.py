@@ -31,11 +31,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from tdavq_ros import ros_io
-from tdavq_ros.run_config import config_dir
-
-from .params import SIM_NODE, WorldParams, read_section
-from .worlds import MazeWorld, make_world
+from sim_bridge.params import SIM_NODE, WorldParams, read_section
+from sim_bridge.worlds import MazeWorld, make_world
+from tdavq_ros.nodes import ros_io
+from tdavq_ros.training.run_config import config_dir
 
 NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
     "task_file": (

@@ -21,8 +21,8 @@ import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
-from . import raster
-from .params import WorldParams, rects
+from sim_bridge import raster
+from sim_bridge.params import WorldParams, rects
 
 Rect = tuple[float, float, float, float]
 

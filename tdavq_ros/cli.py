@@ -10,10 +10,11 @@ from pathlib import Path
 
 
 def _train(args: argparse.Namespace) -> int:
-    from . import plots, run_config
-    from .core import load
-    from .experiments import plot_partition, summarize
-    from .runner import read_metrics, train
+    from tdavq_ros import plots
+    from tdavq_ros.core import load
+    from tdavq_ros.experiments.paper import plot_partition, summarize
+    from tdavq_ros.training import run_config
+    from tdavq_ros.training.runner import read_metrics, train
 
     cfg = run_config.load(args.config)
     name = cfg.path.stem if cfg.path else "run"
@@ -66,7 +67,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from .analysis import analyze
+    from tdavq_ros.bags.analysis import analyze
 
     out = analyze(args.bag, args.out)
     print((out / "summary.md").read_text())
@@ -75,18 +76,18 @@ def _analyze(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
+    from tdavq_ros.nodes.demo import run_demo
 
     return run_demo(args.task, args.trials, args.out, record=not args.no_record)
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    from .experiments import run_experiment
-    from .report import load_summaries, write
+    from tdavq_ros.experiments.paper import run_experiment
+    from tdavq_ros.experiments.report import load_summaries, write
 
     out = Path(args.out or f"runs/{args.name}")
     if args.name == "peers":
-        from .peers import parse_overrides, parse_trials, run_peers
+        from tdavq_ros.experiments.peers import parse_overrides, parse_trials, run_peers
 
         tasks = [t.strip() for t in args.tasks.split(",")] if args.tasks else None
         rep = run_peers(
@@ -115,8 +116,8 @@ def _experiment(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from .experiments import EXPERIMENTS, run_experiment
-    from .report import load_summaries, write
+    from tdavq_ros.experiments.paper import EXPERIMENTS, run_experiment
+    from tdavq_ros.experiments.report import load_summaries, write
 
     out = Path(args.out or "runs/reproduce")
     t0 = time.perf_counter()

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
-from .runner import moving_average
+from tdavq_ros.training.runner import moving_average
 
 ACTION_COLOURS = [
     "#8dd3c7",

@@ -12,9 +12,9 @@ from geometry_msgs.msg import PoseStamped
 from rostest_util import new_domain, probe_node, spin_until, start
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from tdavq_ros import ros_io
-from tdavq_ros.analysis import BagError, analyze
-from tdavq_ros.bagtools import mcap_is_complete, repair_mcap
+from tdavq_ros.bags.analysis import BagError, analyze
+from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
+from tdavq_ros.nodes import ros_io
 
 N = 150
 
@@ -268,7 +268,7 @@ def test_analyze_clear_errors(tmp_path):
 
 
 def test_snapshot_layout_roundtrip():
-    from tdavq_ros.layouts import snapshot_from_msg
+    from tdavq_ros.bags.layouts import snapshot_from_msg
 
     cw = np.array([[0.1, 0.2, 1.0, 2.0, 0.01], [0.3, 0.4, 0.0, 0.0, 0.0]])
     q = np.array([[1.0] * 8, [2.0] * 8])

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from tdavq_ros.peers import (
+from tdavq_ros.experiments.peers import (
     dqn_available,
     parse_overrides,
     parse_trials,

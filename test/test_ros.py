@@ -13,9 +13,10 @@ from rostest_util import new_domain, probe_node, spin_for, spin_until, start
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from tdavq_ros import ros_io, run_config
 from tdavq_ros.core import load
-from tdavq_ros.runner import train
+from tdavq_ros.nodes import ros_io
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import train
 
 
 def _diag_value(arr: DiagnosticArray, status: str, key: str) -> str | None:

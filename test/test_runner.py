@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdavq_ros import run_config
 from tdavq_ros.core import load
-from tdavq_ros.experiments import EXPERIMENTS, run_experiment
-from tdavq_ros.report import load_summaries, write
-from tdavq_ros.runner import greedy_rollout, train
-from tdavq_ros.tasks import Task, TaskParams
+from tdavq_ros.experiments.paper import EXPERIMENTS, run_experiment
+from tdavq_ros.experiments.report import load_summaries, write
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import greedy_rollout, train
+from tdavq_ros.training.tasks import Task, TaskParams
 
 BIN = Path(sys.executable).parent
 

@@ -15,8 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import run_config
-from .runner import Progress
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import Progress
 
 DEFAULT_TRIALS = {"open_maze": 600, "critical_maze": 2000, "peg_in_hole": 1500}
 
@@ -89,11 +89,11 @@ def run_demo(
         )
         if record:
             procs["recorder"] = _start(
-                "tdavq_ros.recorder_node", ["-p", f"out:={bag}"], out_dir / "recorder.log", env
+                "tdavq_ros.nodes.recorder", ["-p", f"out:={bag}"], out_dir / "recorder.log", env
             )
         time.sleep(1.0)  # let the recorder discover the sim's topics before the run starts
         procs["planner"] = _start(
-            "tdavq_ros.planner_node",
+            "tdavq_ros.nodes.planner",
             [
                 "--params-file",
                 str(path),
@@ -131,7 +131,7 @@ def run_demo(
             return rc
     print(f"demo: {wall:.0f} s wall time")
     if record and (bag / "metadata.yaml").exists():
-        from .analysis import analyze
+        from tdavq_ros.bags.analysis import analyze
 
         an = analyze(bag, out_dir / "analysis")
         for line in (an / "summary.md").read_text().splitlines():
@@ -149,7 +149,7 @@ def _watch(procs: dict[str, subprocess.Popen], trials: int, env: dict[str, str])
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
 
-    from .ros_io import LOCKSTEP_QOS
+    from tdavq_ros.nodes.ros_io import LOCKSTEP_QOS
 
     ctx = Context()
     dom = env.get("ROS_DOMAIN_ID")

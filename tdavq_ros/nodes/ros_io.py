@@ -29,7 +29,7 @@ from rclpy.qos import (
 )
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from .layouts import TRIAL_FIELDS, snapshot_from_msg  # noqa: F401 (re-exported)
+from tdavq_ros.bags.layouts import TRIAL_FIELDS, snapshot_from_msg  # noqa: F401 (re-exported)
 
 SENSOR_QOS = qos_profile_sensor_data
 COMMAND_QOS = QoSProfile(

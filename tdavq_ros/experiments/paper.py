@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from . import plots, run_config
-from .core import FAITHFUL, load
-from .runner import greedy_rollout, read_metrics, train
+from tdavq_ros import plots
+from tdavq_ros.core import FAITHFUL, load
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import greedy_rollout, read_metrics, train
 
 SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
 
@@ -268,7 +269,7 @@ def run_experiment(
     t0 = time.perf_counter()
     bar = None
     if progress:
-        from .runner import Progress
+        from tdavq_ros.training.runner import Progress
 
         bar = Progress(len(tasks), f"{name}")
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:

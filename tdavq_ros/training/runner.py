@@ -22,9 +22,9 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from .core import TDLearner, save
-from .run_config import RunConfig
-from .tasks import Task
+from tdavq_ros.core import TDLearner, save
+from tdavq_ros.training.run_config import RunConfig
+from tdavq_ros.training.tasks import Task
 
 FIELDS = ("trial", "steps", "return", "success", "cells", "epsilon", "merged")
 

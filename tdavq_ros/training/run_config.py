@@ -18,8 +18,8 @@ from typing import Any
 
 import yaml
 
-from .core import TDAVQ, GridLearner, LearnerConfig
-from .tasks import Task, TaskParams
+from tdavq_ros.core import TDAVQ, GridLearner, LearnerConfig
+from tdavq_ros.training.tasks import Task, TaskParams
 
 PLANNER_NODE = "tdavq_planner"
 SIM_NODE = "tdavq_sim"
@@ -31,7 +31,7 @@ RUN_KEYS = {"trials": int, "max_steps": int, "merge_every": int}
 
 def config_dir() -> Path:
     """The installed ``config/`` folder (ament share dir, pip data files, or the source tree)."""
-    here = Path(__file__).resolve().parent.parent / "config"
+    here = Path(__file__).resolve().parents[2] / "config"
     cands = [here]
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -192,7 +192,7 @@ class RunConfig:
 
     def make_agent(self, seed: int | None) -> Any:
         if self.learner_kind == "tiles":
-            from .core.tiles import TileSarsa
+            from tdavq_ros.core.tiles import TileSarsa
 
             tile = self.tiles.get("tile", self.grid["cell"])
             return TileSarsa(

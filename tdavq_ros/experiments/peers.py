@@ -22,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from . import plots, run_config
-from .experiments import SOLVED, summarize
-from .runner import TrialResult, train
+from tdavq_ros import plots
+from tdavq_ros.experiments.paper import SOLVED, summarize
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import TrialResult, train
 
 TASKS = {
     "critical_maze": {"trials": 5000, "quick": 60},
@@ -397,7 +398,7 @@ def parse_overrides(items: list[str] | None) -> dict[str, float]:
     (a probe beyond the task file); names the bad item on error."""
     from dataclasses import fields
 
-    from .core import LearnerConfig
+    from tdavq_ros.core import LearnerConfig
 
     numeric = {
         f.name: int if f.type == "int" else float
@@ -464,7 +465,7 @@ def run_peers(
     jobs_list.sort(key=cost, reverse=True)
     t0 = time.perf_counter()
     results = []
-    from .runner import Progress
+    from tdavq_ros.training.runner import Progress
 
     bar = Progress(len(jobs_list), "peers")
     with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:

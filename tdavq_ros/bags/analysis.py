@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
-from .bagtools import mcap_is_complete, repair_mcap
-from .layouts import TRIAL_FIELDS, snapshot_from_msg
-from .runner import moving_average
-from .tasks import COMPASS, EIGHT
+from tdavq_ros import plots
+from tdavq_ros.bags.layouts import TRIAL_FIELDS, snapshot_from_msg
+from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
+from tdavq_ros.training.runner import moving_average
+from tdavq_ros.training.tasks import COMPASS, EIGHT
 
 
 class BagError(ValueError):

@@ -27,7 +27,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2 import writer as rb_writer
 from rosbags.typesys import Stores, get_typestore
 
-from . import ros_io
+from tdavq_ros.nodes import ros_io
 
 DEFAULT_TOPICS = [
     "pose",

@@ -33,11 +33,11 @@ from std_msgs.msg import ColorRGBA, Float64MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from . import ros_io
-from .core import LearnerConfig, TDLearner, load, save
-from .core.config import CHOICES
-from .run_config import RunConfig, config_dir, read_params
-from .tasks import TaskParams
+from tdavq_ros.core import LearnerConfig, TDLearner, load, save
+from tdavq_ros.core.config import CHOICES
+from tdavq_ros.nodes import ros_io
+from tdavq_ros.training.run_config import RunConfig, config_dir, read_params
+from tdavq_ros.training.tasks import TaskParams
 
 #: Node-level parameters: name -> (default, description, lo, hi)
 NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
