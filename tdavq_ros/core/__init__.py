@@ -2,8 +2,11 @@
 
 from .checkpoint import CheckpointError, load, save
 from .config import CHOICES, FAITHFUL, LearnerConfig
-from .learner import TDAVQ, GridLearner, TDLearner, merge_candidates
+from .grid import GridLearner
+from .learner import TDLearner
+from .merge import merge_candidates
 from .quantizer import Codebook, UniformGrid
+from .tdavq import TDAVQ
 
 __all__ = [
     "CHOICES",

@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from .config import LearnerConfig
-from .learner import TDAVQ, GridLearner, TDLearner
+from .grid import GridLearner
+from .learner import TDLearner
+from .tdavq import TDAVQ
 
 FORMAT_VERSION = 1
 _COUNTERS = ("trial", "total_steps", "trial_steps", "td_updates", "appends", "merges")
