@@ -1,14 +1,14 @@
-"""Tiny numpy rasterizer for the worlds' top-down pictures (no display, no OpenGL needed)."""
+"""Tiny numpy rasterizer for the worlds' top-down pictures (no display, no OpenGL needed).
+
+It takes a world by duck typing (its geometry attributes), so it imports no world module.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
-
-if TYPE_CHECKING:  # pragma: no cover
-    from sim_bridge.worlds import MazeWorld, PegInHoleWorld
 
 WALL = (60, 60, 70)
 FREE = (245, 245, 240)
@@ -84,7 +84,7 @@ class Canvas:
             self.img[r, c] = color
 
 
-def draw_maze(world: MazeWorld, ppu: float = 12.0) -> np.ndarray:
+def draw_maze(world: Any, ppu: float = 12.0) -> np.ndarray:
     cv = Canvas(-1.0, -1.0, world.width + 1.0, world.height + 1.0, ppu)
     cv.rect(*world.start_region, START)
     cv.rect(*world.goal, GOAL)
@@ -97,7 +97,7 @@ def draw_maze(world: MazeWorld, ppu: float = 12.0) -> np.ndarray:
     return cv.img
 
 
-def draw_peg(world: PegInHoleWorld, ppu: float = 8.0) -> np.ndarray:
+def draw_peg(world: Any, ppu: float = 8.0) -> np.ndarray:
     p = world.params
     cv = Canvas(-1.0, -p.hole_depth - 2.0, world.W + 1.0, world.H + 1.0, ppu)
     hl, hr = world.hole
