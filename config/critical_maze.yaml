@@ -27,6 +27,8 @@ tdavq_planner:
       goal_reward: 1.0
       bump_penalty: -0.5
       step_reward: 0.0
+      workspace: [0.0, 0.0, 50.0, 30.0]  # the map (units): poses beyond it are glitches
+      workspace_margin: 1.0
     learner:
       kind: tdavq
       chi: 0.4

@@ -32,6 +32,10 @@ tdavq_planner:
       step_reward: 0.0
       force_scale: 5.0           # N per metric unit of Fx, Fy
       torque_scale: 0.1          # N m per metric unit of Mz
+      workspace: [0.0, -8.0, 64.0, 30.0]  # tip positions (units), down to the hole's bottom
+      workspace_margin: 1.0
+      max_force: 100.0           # N: 5x the arm's push (contacts measured at most 20 N)
+      max_torque: 4.0            # N m: 5x the largest measured contact moment (0.78)
     learner:
       kind: tdavq
       chi: 0.4

@@ -14,15 +14,19 @@ def _train(args: argparse.Namespace) -> int:
     from tdavq_ros.core import load
     from tdavq_ros.experiments.paper import plot_partition, summarize
     from tdavq_ros.training import run_config
-    from tdavq_ros.training.runner import read_metrics, train
+    from tdavq_ros.training.runner import train
+    from tdavq_ros.training.trial_log import read_metrics
 
     cfg = run_config.load(args.config)
     name = cfg.path.stem if cfg.path else "run"
-    out = Path(args.out or f"runs/{name}-s{args.seed}")
-    agent = None
+    default_out = Path(args.resume).parent if args.resume else f"runs/{name}-s{args.seed}"
+    out = Path(args.out or default_out)
+    total = args.trials if args.trials is not None else cfg.trials
+    trials = total
     if args.resume:
-        agent = load(args.resume, expect=cfg.learner)
-        print(f"resuming from {args.resume} at trial {agent.trial} with {agent.n_cells} cells")
+        done = load(args.resume, expect=cfg.learner).trial
+        trials = max(total - done, 0)
+        print(f"resuming {args.resume} at trial {done}: {trials} more to reach {total}")
     t0 = time.perf_counter()
     world = cfg.make_world()
     try:
@@ -30,12 +34,13 @@ def _train(args: argparse.Namespace) -> int:
             cfg,
             seed=args.seed,
             out=out,
-            trials=args.trials,
-            agent=agent,
+            trials=trials,
             world=world,
             progress=True,
-            checkpoint_every=100,
+            save_every=args.save_every,
             label=name,
+            resume=args.resume,
+            background_save=True,
         )
         s = summarize(cfg, res, agent, time.perf_counter() - t0)
         m = read_metrics(out / "metrics.csv")
@@ -143,10 +148,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", help="one training run (headless, full speed)")
     t.add_argument("config", help="task parameter file (config/*.yaml) or a built-in task name")
-    t.add_argument("--trials", type=int, help="number of trials (default: from the config)")
+    t.add_argument(
+        "--trials",
+        type=int,
+        help="trials in the run (default: from the config; with --resume, "
+        "the total the run continues to)",
+    )
     t.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     t.add_argument("--out", default=None, help="output folder (default: runs/<task>-s<seed>)")
-    t.add_argument("--resume", default=None, help="checkpoint (.npz) to continue from")
+    t.add_argument(
+        "--resume",
+        default=None,
+        help="checkpoint (.npz) of a run to continue as if uninterrupted (its folder is the "
+        "default --out; the trial log there carries on)",
+    )
+    t.add_argument(
+        "--save-every",
+        type=int,
+        default=1,
+        help="write the checkpoint every N trials (default: 1; a kill loses at most the trial "
+        "in progress)",
+    )
     t.set_defaults(run=_train)
 
     e = sub.add_parser("experiment", help="one of the paper's experiments over several seeds")

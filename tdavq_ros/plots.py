@@ -8,7 +8,7 @@ imports the simulator.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import matplotlib
@@ -17,8 +17,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
-
-from tdavq_ros.training.runner import moving_average
 
 ACTION_COLOURS = [
     "#8dd3c7",
@@ -30,6 +28,19 @@ ACTION_COLOURS = [
     "#fccde5",
     "#d9d9d9",
 ]
+
+
+def moving_average(x: Iterable[float], n: int) -> np.ndarray:
+    """Mean of the last n values at each position (fewer at the start)."""
+    x = np.asarray(list(x), dtype=float)
+    if len(x) == 0:
+        return x
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        lo = max(0, i + 1 - n)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
 
 
 def _save(fig: Any, path: str | os.PathLike[str]) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.bags.layouts import TRIAL_FIELDS, snapshot_from_msg
 from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
-from tdavq_ros.training.runner import moving_average
+from tdavq_ros.plots import moving_average
 from tdavq_ros.training.tasks import COMPASS, EIGHT
 
 

@@ -1,6 +1,6 @@
 """The TD-AVQ learning core: plain numpy, no ROS, no simulator."""
 
-from .checkpoint import CheckpointError, load, save
+from .checkpoint import CheckpointError, load, read_extra, save
 from .config import CHOICES, FAITHFUL, LearnerConfig
 from .grid import GridLearner
 from .learner import TDLearner
@@ -20,5 +20,6 @@ __all__ = [
     "UniformGrid",
     "load",
     "merge_candidates",
+    "read_extra",
     "save",
 ]

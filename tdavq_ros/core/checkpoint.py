@@ -3,8 +3,9 @@
 Layout (format 1): ``format_version`` (int), ``kind`` ("tdavq" | "grid"), ``config`` (JSON of
 LearnerConfig), ``state`` (JSON: counters, the open trial's c_t/u_t/acc_reward, the RNG state,
 the grid's box for a grid learner), ``codewords`` (scaled units, tdavq only), ``q``, ``zeta``,
-``visits``. Writing goes to a temporary file in the same folder, is fsynced, then renamed over the
-target, so a crash leaves either the old file or the new one, never half of one.
+``visits``, and optionally ``extra`` (JSON the caller keeps beside the learner). Writing goes to
+a temporary file in the same folder, is fsynced, then renamed over the target, so a crash leaves
+either the old file or the new one, never half of one.
 """
 
 from __future__ import annotations
@@ -32,15 +33,12 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be loaded; the message names the file and the problem."""
 
 
-def save(learner: TDLearner, path: str | os.PathLike[str]) -> Path:
-    """Write the learner to ``path`` (``.npz`` appended if missing); returns the final path."""
-    path = Path(path)
-    if path.suffix != ".npz":
-        path = path.with_name(path.name + ".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
+def snapshot(learner: TDLearner, extra: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+    """The arrays a checkpoint holds, copied now (cheap: the learner may go on at once, and
+    ``write`` can run in another thread). ``extra`` is JSON the caller keeps beside the learner
+    (a trainer's run state: the world's RNG, the trial log's length, ...)."""
     state: dict[str, Any] = {k: getattr(learner, k) for k in _COUNTERS + _OPEN}
     state["rng"] = learner.rng.bit_generator.state
-    m = learner.n_cells
     arrays: dict[str, np.ndarray] = {
         "format_version": np.array(FORMAT_VERSION),
         "kind": np.array(learner.kind),
@@ -54,7 +52,19 @@ def save(learner: TDLearner, path: str | os.PathLike[str]) -> Path:
     elif isinstance(learner, GridLearner):
         state["grid"] = [v.tolist() for v in learner.grid_spec]
     arrays["state"] = np.array(json.dumps(state, default=_json_default))
-    assert arrays["q"].shape[0] == m
+    if extra is not None:
+        arrays["extra"] = np.array(json.dumps(extra, default=_json_default))
+    return arrays
+
+
+def write(arrays: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
+    """Write a snapshot atomically: a temporary file in the same folder, fsynced, renamed over
+    the target. Any failure (disk full, unwritable folder) removes the temporary file and
+    raises OSError; the previous checkpoint at ``path`` is never touched."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -66,6 +76,22 @@ def save(learner: TDLearner, path: str | os.PathLike[str]) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def save(
+    learner: TDLearner, path: str | os.PathLike[str], extra: dict[str, Any] | None = None
+) -> Path:
+    """Write the learner to ``path`` (``.npz`` appended if missing); returns the final path."""
+    return write(snapshot(learner, extra), path)
+
+
+def read_extra(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``extra`` JSON saved beside the learner ({} when there is none)."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as z:
+            return json.loads(str(z["extra"])) if "extra" in z.files else {}
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
+        raise CheckpointError(f"checkpoint {path}: not a readable .npz file: {e}") from None
 
 
 def load(path: str | os.PathLike[str], expect: LearnerConfig | None = None) -> TDLearner:

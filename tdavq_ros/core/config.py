@@ -76,6 +76,10 @@ class LearnerConfig:
     merge_pair: str = "one_way"
     trace_reset: str = "trial"
     tie_break: str = "random"
+    #: A state with any scaled component beyond +-state_limit is refused with a ValueError that
+    #: names it: the quantizer's squared distances then stay far from overflow (1e300 m from a
+    #: glitching odometry source would make them inf, and the comparisons meaningless).
+    state_limit: float = 1e6
     extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -90,8 +94,10 @@ class LearnerConfig:
             raise ValueError(f"scale has {len(scale)} entries but dim is {self.dim}")
         if not all(math.isfinite(s) and s > 0 for s in scale):
             raise ValueError(f"scale entries must be finite and > 0, got {scale}")
-        for name in ("chi", "delta", "rho", "q_init"):
+        for name in ("chi", "delta", "rho", "q_init", "state_limit"):
             _check_float(self, name)
+        if self.state_limit <= 0:
+            raise ValueError(f"state_limit must be > 0, got {self.state_limit}")
         for name in ("delta", "rho"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")

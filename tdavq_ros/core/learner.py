@@ -42,6 +42,7 @@ class TDLearner:
         self.rng = np.random.default_rng(seed)
         self._inv_scale = 1.0 / np.asarray(config.scale, dtype=float)
         self._inv_list = self._inv_scale.tolist()
+        self._limit = config.state_limit
         self._gl = config.gamma * config.lam
         cap = max(self._n_cells(), 1)
         self._q = np.full((cap, config.n_actions), config.q_init)
@@ -122,7 +123,14 @@ class TDLearner:
         # one sum catches NaN/inf; a finite sum may still overflow, then check each value
         if not math.isfinite(sum(xl)) and not all(map(math.isfinite, xl)):
             raise ValueError(f"state must be finite, got {xl}")
-        return [v * s for v, s in zip(xl, self._inv_list)]
+        xs = [v * s for v, s in zip(xl, self._inv_list)]
+        if max(xs) > self._limit or min(xs) < -self._limit:
+            bad = next(i for i, v in enumerate(xs) if abs(v) > self._limit)
+            raise ValueError(
+                f"state component {bad} = {xl[bad]!r} is out of range: |x / scale| must be <= "
+                f"state_limit = {self.config.state_limit:g}"
+            )
+        return xs
 
     def cell_of(self, x: np.ndarray | list[float]) -> int:
         """The cell a state (own units) falls in; no learning."""

@@ -21,7 +21,8 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.core import FAITHFUL, load
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import greedy_rollout, read_metrics, train
+from tdavq_ros.training.runner import greedy_rollout, train
+from tdavq_ros.training.trial_log import read_metrics
 
 SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
 
@@ -154,9 +155,7 @@ def run_one(exp_name: str, vi: int, seed: int, out: str, quick: bool) -> dict[st
     t0 = time.perf_counter()
     world = cfg.make_world()
     try:
-        agent, res = train(
-            cfg, seed=seed, out=d, world=world, checkpoint_every=max(cfg.trials // 10, 1)
-        )
+        agent, res = train(cfg, seed=seed, out=d, world=world, save_every=max(cfg.trials // 10, 1))
         summary = summarize(cfg, res, agent, time.perf_counter() - t0)
         summary.update(_maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
         if exp.after:
@@ -269,7 +268,7 @@ def run_experiment(
     t0 = time.perf_counter()
     bar = None
     if progress:
-        from tdavq_ros.training.runner import Progress
+        from tdavq_ros.training.progress import Progress
 
         bar = Progress(len(tasks), f"{name}")
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:

@@ -25,7 +25,8 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.experiments.paper import SOLVED, summarize
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import TrialResult, train
+from tdavq_ros.training.runner import train
+from tdavq_ros.training.trial_log import TrialResult
 
 TASKS = {
     "critical_maze": {"trials": 5000, "quick": 60},
@@ -465,7 +466,7 @@ def run_peers(
     jobs_list.sort(key=cost, reverse=True)
     t0 = time.perf_counter()
     results = []
-    from tdavq_ros.training.runner import Progress
+    from tdavq_ros.training.progress import Progress
 
     bar = Progress(len(jobs_list), "peers")
     with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:

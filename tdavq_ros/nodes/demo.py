@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import Progress
+from tdavq_ros.training.progress import Progress
 
 DEFAULT_TRIALS = {"open_maze": 600, "critical_maze": 2000, "peg_in_hole": 1500}
 

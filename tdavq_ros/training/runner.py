@@ -1,82 +1,33 @@
-"""Headless training: world + task + learner in one process at full speed.
+"""Headless training: world + task + learner in one process at full speed, through the Trainer.
 
-The loop reads like Fig. 3's outer loop (and is the ROS planner's loop minus the transport)::
+The loop is the planner's control loop minus the transport: the world's observation goes to the
+same ``Trainer`` the ROS planner drives, and the action it returns goes back to the world::
 
-    obs = world.reset();  u = agent.start_trial(task.reset(obs))
-    repeat: obs = world.step(u); x, g, done, bumped = task.step(obs); u = agent.step(g, x, ...)
-    agent.end_trial();  every merge_every trials: agent.merge()
+    obs = world.reset()
+    while trainer has trials to run:
+        u = trainer.observe(obs)                    # start, step or end a trial
+        obs = world.step(u) if trainer.phase is RUNNING else world.reset(); trainer.world_reset()
 """
 
 from __future__ import annotations
 
-import csv
-import math
 import os
-import sys
-import time
 from collections import deque
-from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
-import numpy as np
+from tdavq_ros.core import TDLearner, load, read_extra
 
-from tdavq_ros.core import TDLearner, save
-from tdavq_ros.training.run_config import RunConfig
-from tdavq_ros.training.tasks import Task
+from .autosave import Autosaver
+from .progress import Progress
+from .run_config import RunConfig
+from .tasks import Task
+from .trainer import Phase, Trainer
+from .trial_log import TrialLog, TrialResult
 
-FIELDS = ("trial", "steps", "return", "success", "cells", "epsilon", "merged")
-
-
-@dataclass
-class TrialResult:
-    trial: int
-    steps: int
-    ret: float
-    success: bool
-    cells: int
-    epsilon: float
-    merged: int = 0  # cells removed by a merge right after this trial
-
-    def row(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["return"] = round(d.pop("ret"), 6)
-        d["success"] = int(d["success"])
-        d["epsilon"] = round(d["epsilon"], 6)
-        return d
-
-
-def run_trial(
-    world: Any,
-    task: Task,
-    agent: TDLearner,
-    max_steps: int,
-    options: dict[str, Any] | None = None,
-    seed: int | None = None,
-    path: list[tuple[float, float]] | None = None,
-) -> tuple[int, float, bool]:
-    """One learning trial; returns (steps, return, success)."""
-    obs, _ = world.reset(seed=seed, options=options)
-    x = task.reset(obs)
-    u = agent.start_trial(x)
-    step, tstep, astep = world.step, task.step, agent.step
-    ret = 0.0
-    success = False
-    n = 0
-    while n < max_steps:
-        obs = step(u)[0]
-        n += 1
-        x, g, done, bumped = tstep(obs)
-        ret += g
-        if path is not None:
-            path.append((float(obs["pose"][0]), float(obs["pose"][1])))
-        u = astep(g, x, done, bumped)
-        if done:
-            success = True
-            break
-    agent.end_trial()
-    return n, ret, success
+CHECKPOINT = "checkpoint.npz"
+METRICS = "metrics.csv"
 
 
 def greedy_rollout(
@@ -96,41 +47,10 @@ def greedy_rollout(
     return False, max_steps, path
 
 
-class Progress:
-    """A one-line progress display on stderr (redrawn on a terminal, a line a while else)."""
-
-    def __init__(
-        self, total: int, label: str = "", stream: TextIO | None = None, every_s: float = 0.5
-    ) -> None:
-        self.total, self.label = total, label
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.every = every_s if self.tty else max(every_s, 10.0)
-        self.t0 = self.last = time.monotonic()
-
-    def update(self, done: int, text: str, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self.last < self.every:
-            return
-        self.last = now
-        frac = done / self.total if self.total else 1.0
-        width = 24
-        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        eta = (now - self.t0) / frac * (1 - frac) if frac > 0 else float("nan")
-        line = f"{self.label} [{bar}] {done}/{self.total} {text} eta {_fmt_s(eta)}"
-        if self.tty:
-            self.stream.write("\r" + line[:160].ljust(100))
-            if force and done >= self.total:
-                self.stream.write("\n")
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
-
-
-def _fmt_s(s: float) -> str:
-    if not math.isfinite(s):
-        return "?"
-    return f"{int(s // 60)}m{int(s % 60):02d}s" if s >= 60 else f"{s:.0f}s"
+def world_rng(world: Any) -> dict[str, Any] | None:
+    """The world's random stream state (Gymnasium's ``np_random``), for a checkpoint."""
+    rng = getattr(world, "np_random", None)
+    return rng.bit_generator.state if rng is not None else None
 
 
 def train(
@@ -142,70 +62,61 @@ def train(
     world: Any = None,
     progress: bool = False,
     start_options: Callable[[int], dict | None] | None = None,
-    checkpoint_every: int = 0,
+    save_every: int = 0,
     label: str = "",
+    resume: str | os.PathLike[str] | None = None,
+    background_save: bool = False,
 ) -> tuple[TDLearner, list[TrialResult]]:
     """Train for ``trials`` trials (default: the config's), optionally continuing ``agent``.
 
-    With ``out``: per-trial metrics are appended to ``metrics.csv`` as they come (flushed, so a
-    crash loses at most the trial in progress), a checkpoint is written every
-    ``checkpoint_every`` trials and at the end (``checkpoint.npz``).
+    With ``out``: the trial log ``metrics.csv`` gets a row per trial as it ends (flushed), and
+    ``checkpoint.npz`` is written every ``save_every`` trials and at the end, with the world's
+    random stream beside the learner (``background_save``: written by a thread while training
+    goes on; the snapshot is still taken at the trial boundary). ``resume`` (a checkpoint written so) continues a run as if
+    it had never stopped: the learner, its RNG, the world's RNG and the log (cut back to the
+    checkpoint's trial) carry on, so a resumed run ends bit-identical to an uninterrupted one.
     """
     trials = cfg.trials if trials is None else trials
+    extra: dict[str, Any] = {}
+    if resume is not None:
+        agent = load(resume, expect=cfg.learner)
+        extra = read_extra(resume)
     agent = agent if agent is not None else cfg.make_agent(seed)
     own_world = world is None
     world = world if world is not None else cfg.make_world()
-    task = cfg.make_task()
-    results: list[TrialResult] = []
-    writer = f = None
+    if extra.get("world_rng") is not None:
+        world.np_random.bit_generator.state = extra["world_rng"]
+    first = agent.trial
+    log = saver = None
     if out is not None:
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        mpath = out / "metrics.csv"
-        fresh = not mpath.exists() or agent.trial == 0
-        f = open(mpath, "w" if fresh else "a", newline="")
-        writer = csv.DictWriter(f, fieldnames=FIELDS)
-        if fresh:
-            writer.writeheader()
+        log = TrialLog(out / METRICS, keep=first)
+        if isinstance(agent, TDLearner):  # tile coding has no checkpoint
+            saver = Autosaver(out / CHECKPOINT, background=background_save, before_write=log.sync)
+    trainer = Trainer(
+        agent,
+        cfg.make_task(),
+        cfg.max_steps,
+        cfg.merge_every,
+        max_trials=first + trials,
+        log=log,
+        saver=saver,
+        save_every=save_every,
+        extra_state=lambda: {"world_rng": world_rng(world), "seed": seed},
+    )
     bar = Progress(trials, label or f"seed {seed}") if progress else None
     recent: deque[bool] = deque(maxlen=100)
-    first = agent.trial
+    observe, step = trainer.observe, world.step
     try:
         for i in range(trials):
             opts = start_options(i) if start_options else None
-            steps, ret, ok = run_trial(
-                world,
-                task,
-                agent,
-                cfg.max_steps,
-                options=opts,
-                seed=seed if (i == 0 and first == 0) else None,
-            )
-            merged = 0
-            if cfg.merge_every and agent.trial % cfg.merge_every == 0 and hasattr(agent, "merge"):
-                before, after = agent.merge()
-                merged = before - after
-            r = TrialResult(
-                agent.trial,
-                steps,
-                ret,
-                ok,
-                agent.n_cells,
-                agent.config.epsilon(agent.trial - 1),
-                merged,
-            )
-            results.append(r)
-            recent.append(ok)
-            if writer is not None:
-                writer.writerow(r.row())
-                f.flush()
-            if (
-                out is not None
-                and checkpoint_every
-                and agent.trial % checkpoint_every == 0
-                and isinstance(agent, TDLearner)
-            ):
-                save(agent, Path(out) / "checkpoint.npz")
+            obs, _ = world.reset(seed=seed if (i == 0 and first == 0) else None, options=opts)
+            trainer.world_reset()
+            u = observe(obs)
+            while trainer.phase is Phase.RUNNING:
+                u = observe(step(u)[0])
+            r = trainer.results[-1]
+            recent.append(r.success)
             if bar:
                 bar.update(
                     i + 1,
@@ -214,33 +125,9 @@ def train(
                     force=i + 1 == trials,
                 )
     finally:
-        if f is not None:
-            f.close()
-        if out is not None and isinstance(agent, TDLearner):  # tile coding has no checkpoint
-            save(agent, Path(out) / "checkpoint.npz")
+        if saver is not None and agent.trial > saver.saved_trial and not agent.in_trial:
+            trainer.save_now()
+        trainer.close()
         if own_world:
             world.close()
-    return agent, results
-
-
-def read_metrics(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """metrics.csv -> columns as arrays."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return (
-        {k: np.array([float(r[k]) for r in rows]) for k in FIELDS}
-        if rows
-        else {k: np.zeros(0) for k in FIELDS}
-    )
-
-
-def moving_average(x: Iterable[float], n: int) -> np.ndarray:
-    x = np.asarray(list(x), dtype=float)
-    if len(x) == 0:
-        return x
-    c = np.cumsum(np.insert(x, 0, 0.0))
-    out = np.empty(len(x))
-    for i in range(len(x)):
-        lo = max(0, i + 1 - n)
-        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
-    return out
+    return agent, trainer.results

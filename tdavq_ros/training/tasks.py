@@ -45,6 +45,15 @@ class TaskParams:
     step_reward: float = 0.0
     force_scale: float = 5.0  # peg: N per metric unit of Fx, Fy
     torque_scale: float = 0.1  # peg: N m per metric unit of Mz
+    #: Where the robot can physically be, [x0, y0, x1, y1] units (maze: the map; peg: the
+    #: workspace down to the hole's bottom). A pose beyond it by more than ``workspace_margin``
+    #: units is a glitch, rejected before the learner sees it. Empty: no check.
+    workspace: tuple[float, ...] = ()
+    workspace_margin: float = 1.0
+    #: peg: the largest plausible |Fx|, |Fy| (N) and |Mz| (N m) of a real contact; beyond them
+    #: a wrench is a sensor glitch. 0: no check.
+    max_force: float = 0.0
+    max_torque: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -56,6 +65,19 @@ class TaskParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"task {name} must be a finite number > 0, got {v!r}")
+        for name in ("workspace_margin", "max_force", "max_torque"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"task {name} must be a finite number >= 0, got {v!r}")
+        if self.workspace and (
+            len(self.workspace) != 4
+            or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in self.workspace)
+            or not (self.workspace[2] > self.workspace[0] and self.workspace[3] > self.workspace[1])
+        ):
+            raise ValueError(
+                f"task workspace must be [x0, y0, x1, y1] with x1 > x0, y1 > y0, or empty: "
+                f"{list(self.workspace)}"
+            )
         for name in ("goal_reward", "bump_penalty", "step_reward"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
@@ -94,6 +116,32 @@ class Task:
         self._half_step_m2 = (0.5 * p.step * p.unit) ** 2
         self._insert_m = p.insert_depth * p.unit
         self._prev = (0.0, 0.0)
+        if p.workspace:
+            m = p.workspace_margin
+            x0, y0, x1, y1 = (v * p.unit for v in p.workspace)
+            self._box = (x0 - m * p.unit, y0 - m * p.unit, x1 + m * p.unit, y1 + m * p.unit)
+        else:
+            self._box = None
+        self._fmax = p.max_force if p.kind == "peg" else 0.0
+        self._tmax = p.max_torque if p.kind == "peg" else 0.0
+
+    def reject(self, name: str, value: np.ndarray) -> str | None:
+        """Why one input cannot come from a working robot (``"nan"``, ``"workspace"``,
+        ``"wrench"``), or None. Never raises for a value of the right shape; the planner counts
+        the reasons and gives the learner only what passes."""
+        v = value.tolist()
+        if not math.isfinite(sum(v)) and not all(map(math.isfinite, v)):
+            return "nan"
+        if name == "pose" and self._box is not None:
+            x, y = v[0], v[1]
+            b = self._box
+            if not (b[0] <= x <= b[2] and b[1] <= y <= b[3]):
+                return "workspace"
+        elif name == "wrench":
+            f, t = self._fmax, self._tmax
+            if (f and (abs(v[0]) > f or abs(v[1]) > f)) or (t and abs(v[2]) > t):
+                return "wrench"
+        return None
 
     def state(self, obs: Obs) -> np.ndarray:
         """The learner's state vector in SI units (scaling is the learner's ``scale``)."""
@@ -120,7 +168,8 @@ class Task:
         x, y = float(obs["pose"][0]), float(obs["pose"][1])
         px, py = self._prev
         self._prev = (x, y)
-        bumped = (x - px) ** 2 + (y - py) ** 2 < self._half_step_m2
+        dx, dy = x - px, y - py  # products, not **: a huge finite input gives inf, never raises
+        bumped = dx * dx + dy * dy < self._half_step_m2
         p = self.params
         if self.goal_reached(obs):
             return self.state(obs), p.goal_reward, True, bumped

@@ -1,0 +1,167 @@
+"""The trial state machine that every way of running TD-AVQ drives: headless and the ROS planner.
+
+Plain Python, no ROS. The driver (the headless runner's loop, or the planner node's control tick)
+hands the trainer one complete observation at a time and commands the action it returns::
+
+    WAITING --observe--> RUNNING --observe ... goal or step limit--> RESETTING --world_reset-->
+    WAITING ...  (or DONE after the trial budget)
+
+- **WAITING**: the next observation starts a trial where the robot is (``task.reset``,
+  ``agent.start_trial``).
+- **RUNNING**: each observation is one step of Fig. 3 (``task.step``, ``agent.step``); the trial
+  ends on the task's terminal rule or at ``max_steps``, then: merge (every ``merge_every``
+  trials, or when a merge was requested during the trial), log the result, autosave every
+  ``save_every`` trials, and either DONE (the budget) or RESETTING.
+- **RESETTING**: the driver resets the world however it can (the sim's service, a person, or not
+  at all) and calls ``world_reset()``; the trainer returns -1 (stop) meanwhile.
+
+``abort_trial()`` ends a running trial without learning from the cut (an input went silent, the
+node was deactivated): it is logged with ``end = "aborted"`` and counts as a trial.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from enum import Enum
+from typing import Any
+
+from .autosave import Autosaver
+from .tasks import Obs, Task
+from .trial_log import TrialLog, TrialResult
+
+
+class Phase(str, Enum):
+    WAITING = "waiting"
+    RUNNING = "running"
+    RESETTING = "resetting"
+    DONE = "done"
+
+
+class Trainer:
+    def __init__(
+        self,
+        agent: Any,
+        task: Task,
+        max_steps: int,
+        merge_every: int = 0,
+        max_trials: int = 0,
+        log: TrialLog | None = None,
+        saver: Autosaver | None = None,
+        save_every: int = 1,
+        extra_state: Callable[[], dict[str, Any]] | None = None,
+    ) -> None:
+        """``max_trials``: stop (DONE) once the learner has finished this many trials in all
+        (0: never). ``extra_state`` gives JSON saved beside the learner at each autosave."""
+        self.agent, self.task = agent, task
+        self.max_steps = max_steps
+        self.merge_every = merge_every
+        self.max_trials = max_trials
+        self.log, self.saver, self.save_every = log, saver, save_every
+        self.extra_state = extra_state
+        self.phase = Phase.DONE if max_trials and agent.trial >= max_trials else Phase.WAITING
+        self.results: list[TrialResult] = []
+        self.ret = 0.0  # return of the running trial
+        self.on_trial_end: list[Callable[[TrialResult], None]] = []
+        self._pending_merges: list[Callable[[int, int], None]] = []
+        self._agent_step = agent.step
+        self._task_step = task.step
+
+    # -- the control tick ---------------------------------------------------------------------
+    def observe(self, obs: Obs) -> int:
+        """One control tick with a complete observation; the action to command (-1: stop).
+
+        Raises ValueError (the learner's, naming the value) for a state it refuses; nothing
+        has changed in the learner then."""
+        if self.phase is Phase.RUNNING:
+            x, g, terminal, bumped = self._task_step(obs)
+            u = self._agent_step(g, x, terminal, bumped)
+            self.ret += g
+            if terminal or self.agent.trial_steps >= self.max_steps:
+                self._end_trial("goal" if terminal else "limit")
+                return -1
+            return u
+        if self.phase is Phase.WAITING:
+            u = self.agent.start_trial(self.task.reset(obs))
+            self.ret = 0.0
+            self.phase = Phase.RUNNING
+            return u
+        return -1
+
+    def world_reset(self) -> None:
+        """The world is ready for the next trial: the next observation starts it."""
+        if self.phase is Phase.RESETTING:
+            self.phase = Phase.WAITING
+
+    def abort_trial(self) -> bool:
+        """End the running trial without learning from the cut; True if one was running."""
+        if self.phase is not Phase.RUNNING:
+            return False
+        self._end_trial("aborted")
+        return True
+
+    # -- requests from outside ----------------------------------------------------------------
+    def request_merge(self, done: Callable[[int, int], None]) -> bool:
+        """Merge now between trials (True), or at the end of the running trial (False);
+        ``done(before, after)`` is called with the cell counts either way."""
+        if self.phase is Phase.RUNNING:
+            self._pending_merges.append(done)
+            return False
+        done(*self._merge())
+        return True
+
+    def save_now(self) -> None:
+        """Write a checkpoint now (between trials the learner holds no open trial)."""
+        if self.saver is not None:
+            self.saver.save(self.agent, self._extra())
+
+    def close(self) -> None:
+        if self.saver is not None:
+            self.saver.close()
+        if self.log is not None:
+            self.log.close()
+
+    # -- internals ------------------------------------------------------------------------------
+    def _merge(self) -> tuple[int, int]:
+        a = self.agent
+        if not hasattr(a, "merge"):
+            return a.n_cells, a.n_cells
+        return a.merge()
+
+    def _extra(self) -> dict[str, Any]:
+        extra = {"log_rows": self.log.rows if self.log is not None else None}
+        if self.extra_state is not None:
+            extra.update(self.extra_state())
+        return extra
+
+    def _end_trial(self, end: str) -> None:
+        a = self.agent
+        steps = a.trial_steps
+        a.end_trial()
+        merged = 0
+        if (self.merge_every and a.trial % self.merge_every == 0) or self._pending_merges:
+            before, after = self._merge()
+            merged = before - after
+            for done in self._pending_merges:
+                done(before, after)
+            self._pending_merges = []
+        r = TrialResult(
+            a.trial,
+            steps,
+            self.ret,
+            end == "goal",
+            a.n_cells,
+            a.config.epsilon(a.trial - 1),
+            merged,
+            end,
+        )
+        self.results.append(r)
+        if self.log is not None:
+            self.log.append(r)
+        done = bool(self.max_trials and a.trial >= self.max_trials)
+        self.phase = Phase.DONE if done else Phase.RESETTING
+        if self.saver is not None and (
+            done or (self.save_every and a.trial % self.save_every == 0)
+        ):
+            self.saver.save(a, self._extra())
+        for cb in self.on_trial_end:
+            cb(r)
