@@ -34,7 +34,8 @@ def main() -> None:
     folder = Path(args.dir or tempfile.mkdtemp(prefix="tdavq-bench-"))
     print(f"autosave cost, {args.repeats} repeats, writing in {folder} (ms: median / p99)")
     print(
-        "| cells | dim x actions | snapshot (control path) | write + fsync | background: control path |"
+        "| cells | dim x actions | snapshot (control path) | write + fsync "
+        "| background: control path |"
     )
     print("|---|---|---|---|---|")
     for cells, dim, actions in ((100, 2, 4), (1000, 2, 4), (100, 5, 8), (1000, 5, 8)):
