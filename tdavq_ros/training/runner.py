@@ -73,8 +73,9 @@ def train(
     ``checkpoint.npz`` is written every ``save_every`` trials and at the end, with the world's
     random stream beside the learner (``background_save``: written by a thread while training
     goes on; the snapshot is still taken at the trial boundary). ``resume`` (a checkpoint
-    written so) continues a run as if it had never stopped: the learner, its RNG, the world's RNG and the log (cut back to the
-    checkpoint's trial) carry on, so a resumed run ends bit-identical to an uninterrupted one.
+    written so) continues a run as if it had never stopped: the learner, its RNG, the world's
+    RNG and the log (cut back to the checkpoint's trial) carry on, so a resumed run ends
+    bit-identical to an uninterrupted one.
     """
     trials = cfg.trials if trials is None else trials
     extra: dict[str, Any] = {}
