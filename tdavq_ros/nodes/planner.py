@@ -1,151 +1,148 @@
 """The ``tdavq_planner`` node: TD-AVQ online, one learner step per control tick.
 
-Thin over the core: messages become numpy arrays once, the task turns them into (state, reward,
-terminal, bumped), the learner (the same object the headless runner drives) gives the action, the
-action becomes a constant-speed planar velocity. No simulator import: any driver that speaks the
-topic contract (``pose``, ``range``, ``wrench`` in, ``cmd_vel`` out, a Trigger reset service) can
-stand in for the sim.
+Thin over the ROS-free ``Trainer`` (the same object the headless runner drives): messages become
+numpy arrays once, bad ones are rejected and counted by reason before the learner sees them, the
+trainer gives the action, the action becomes a constant-speed planar velocity. No simulator
+import: any driver that speaks the topic contract (``pose``, ``range``, ``wrench`` in, ``cmd_vel``
+out, and a Trigger reset service, a person, or nothing between trials) can stand in for the sim.
 
-Trials: the first starts on the first valid observation (where the robot is); a trial ends on the
-task's terminal condition or at ``run.max_steps``; the planner then stops the robot, ends the
-trial (merging every ``run.merge_every`` trials and on request), calls the reset service and
-starts the next trial on the first observation that arrives after the reset.
+Built for hours of robot time: the checkpoint and the trial log are written every ``save_every``
+trials (off the control thread), ``resume`` continues a killed run; a silent input stops the
+robot and aborts the running trial; a reset that does not answer is retried with back-off; a
+callback that fails is counted and the robot stopped, and the node stays up.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import math
 import sys
 import time
 from collections import deque
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import ColorRGBA, Float64MultiArray
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
-from tdavq_ros.core import LearnerConfig, TDLearner, load, save
-from tdavq_ros.core.config import CHOICES
+from tdavq_ros.core import load
 from tdavq_ros.nodes import ros_io
-from tdavq_ros.training.run_config import RunConfig, config_dir, read_params
-from tdavq_ros.training.tasks import TaskParams
+from tdavq_ros.nodes.planner_outputs import ERROR, OK, WARN, codebook_markers, percentile_ms, status
+from tdavq_ros.nodes.planner_params import declare_and_validate
+from tdavq_ros.training.autosave import Autosaver
+from tdavq_ros.training.trainer import Phase, Trainer
+from tdavq_ros.training.trial_log import TrialLog, TrialResult
 
-#: Node-level parameters: name -> (default, description, lo, hi)
-NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
-    "task_file": (
-        "",
-        "task parameter file (config/*.yaml) whose planner section gives the "
-        "defaults; empty = the installed open_maze.yaml",
-        None,
-        None,
-    ),
-    "control_rate": (10.0, "control loop rate (Hz): one learner step per tick", 0.1, 10000.0),
-    "speed": (0.0, "commanded speed (m/s); 0 = one task step per control period", 0.0, 100.0),
-    "stamped": (True, "publish geometry_msgs/TwistStamped (false: plain Twist)", None, None),
-    "frame_id": ("map", "frame the pose/wrench must be in (others are rejected)", None, None),
-    "input_timeout": (
-        1.0,
-        "s (wall clock) of silence on a needed input before stopping",
-        0.001,
-        3600.0,
-    ),
-    "stale_after": (
-        0.0,
-        "s: reject messages whose stamp is older than this (0 = off)",
-        0.0,
-        3600.0,
-    ),
-    "reset_service": ("/tdavq_sim/reset", "std_srvs/Trigger called between trials", None, None),
-    "checkpoint": ("", "learner checkpoint (.npz) to continue from", None, None),
-    "save_path": ("tdavq_checkpoint.npz", "where ~/save and the end of a run write", None, None),
-    "max_trials": (
-        0,
-        "stop learning after this many trials (0 = run.trials; -1 = never)",
-        -1,
-        10**9,
-    ),
-    "exit_when_done": (
-        False,
-        "shut the node down after max_trials (for scripted runs)",
-        None,
-        None,
-    ),
-    "snapshot_every": (1, "publish ~/snapshot and ~/codebook every N trials", 1, 10**9),
-    "seed": (0, "learner random seed", 0, 2**31 - 1),
-}
+#: Why an input message was rejected (counted per reason in /diagnostics).
+REASONS = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
+STEADY = rclpy.clock.ClockType.STEADY_TIME
+FAULT_HOLD_S = 30.0  # /diagnostics shows a failing callback at ERROR this long after it
 
-#: Descriptions of the task-file groups' parameters (learner.*, task.*, run.*, grid.*).
-FILE_DOCS: dict[str, str] = {
-    "learner.kind": "tdavq (adaptive codebook) or grid (uniform-grid control)",
-    "learner.chi": "accReward threshold chi for appending a codeword",
-    "learner.delta": "minimum resolution delta (scaled units)",
-    "learner.rho": "merge threshold rho on the Q-profile difference",
-    "learner.alpha": "TD step size alpha",
-    "learner.gamma": "discount gamma",
-    "learner.lam": "trace decay lambda",
-    "learner.q_init": "initial action value",
-    "learner.epsilon_start": "epsilon at trial 0",
-    "learner.epsilon_end": "epsilon after the decay",
-    "learner.epsilon_decay_trials": "trials over which epsilon decays",
-    "run.trials": "trials in a run",
-    "run.max_steps": "step limit of a trial",
-    "run.merge_every": "merge the codebook every N trials (0 = never)",
-}
+
+def log_path_for(save_path: Path) -> Path:
+    """The trial log beside a checkpoint: ``run.npz`` -> ``run.trials.csv``."""
+    return save_path.with_name(save_path.stem + ".trials.csv")
 
 
 class Planner(Node):
-    """TD-AVQ planner: pose/range/wrench in, cmd_vel out, merge/save services."""
+    """TD-AVQ planner: pose/range/wrench in, cmd_vel out; merge/save/continue services."""
 
     def __init__(self) -> None:
         super().__init__("tdavq_planner")
-        self.cfg, self.p = self._declare_and_validate()
+        self.cfg, self.p = declare_and_validate(self)
         self.task = self.cfg.make_task()
-        self.agent = self._make_agent()
         self.period = 1.0 / self.p["control_rate"]
-        speed = self.p["speed"] or self.cfg.task.step * self.cfg.task.unit / self.period
-        self.speed = speed
-        self.max_trials = {0: self.cfg.trials, -1: 0}.get(
-            self.p["max_trials"], self.p["max_trials"]
-        )
+        self.speed = self.p["speed"] or self.cfg.task.step * self.cfg.task.unit / self.period
         # latest accepted inputs
-        self.latest: dict[str, np.ndarray] = {}
+        self.latest: dict[str, Any] = {}
         self.stamp: dict[str, float] = {}
         self.heard: dict[str, float] = {}  # wall-clock time of the last accepted message
         self.seq = 0  # complete observations seen (for "a new observation after the reset")
-        self.rejected = {"nan": 0, "frame": 0, "stale": 0}
-        # trial state machine: idle (waiting for input) -> run -> resetting -> run ...
-        self.state = "idle"
         self.need_seq = 0
-        self.done = False
-        self.pending_merge: list[Future] = []
-        self.results: list[list[float]] = []
-        self.trial_return = 0.0
+        self.rejected = dict.fromkeys(REASONS, 0)
+        self.silent: list[str] = []
+        self.last_obs_wall = 0.0
+        # faults, resets, services
+        self.faults = 0
+        self.last_fault = ""
+        self.last_fault_wall = -1e9
+        self.reset_attempts = 0  # failed reset calls since the last success
+        self.reset_error = ""
+        self.reset_future: Future | None = None
+        self.reset_sent = 0.0
+        self.reset_retry_at = 0.0
+        self.waiting_operator = False
+        self.pending_saves: list[Future] = []
+        self.closing = False
         # loop statistics
         self.tick_times: deque[float] = deque(maxlen=2000)
         self.latencies: deque[float] = deque(maxlen=2000)
         self.missed = 0
         self.ticks = 0
-        self.silent: list[str] = []
-        self.last_obs_wall = 0.0
+        self.trainer = self._make_trainer()
+        self.agent = self.trainer.agent
+        self._make_endpoints()
+        self.get_logger().info(
+            f"task {self.cfg.task.kind} ({self.cfg.path}), {self.agent.kind} learner with "
+            f"{self.agent.n_cells} cells at trial {self.agent.trial}, "
+            f"{self.p['control_rate']} Hz, speed {self.speed:.3g} m/s, inputs "
+            f"{', '.join(self.task.needs)}, reset_mode {self.p['reset_mode']}; waiting for input"
+        )
 
-        stamped = self.p["stamped"]
+    # -- set-up --------------------------------------------------------------------------------
+    def _make_trainer(self) -> Trainer:
+        p, cfg, log = self.p, self.cfg, self.get_logger()
+        save_path = Path(p["save_path"])
+        if save_path.suffix != ".npz":
+            save_path = save_path.with_name(save_path.name + ".npz")
+        self.save_path = save_path
+        keep = 0
+        if p["resume"] and save_path.is_file():
+            agent = load(save_path, expect=cfg.learner)
+            keep = agent.trial
+            log.info(f"resuming {save_path}: trial {agent.trial}, {agent.n_cells} cells")
+        elif p["checkpoint"]:
+            agent = load(p["checkpoint"], expect=cfg.learner)
+            log.info(f"starting from {p['checkpoint']}: trial {agent.trial}, {agent.n_cells} cells")
+        else:
+            if save_path.is_file():
+                log.warn(f"resume is false: a new run overwrites {save_path} and its trial log")
+            agent = cfg.make_agent(p["seed"])
+        trial_log = TrialLog(log_path_for(save_path), keep=keep)
+        saver = Autosaver(
+            save_path, background=True, on_error=self._on_save_error, before_write=trial_log.sync
+        )
+        saver.saved_trial = agent.trial if keep else -1
+        max_trials = {0: cfg.trials, -1: 0}.get(p["max_trials"], p["max_trials"])
+        trainer = Trainer(
+            agent,
+            self.task,
+            cfg.max_steps,
+            cfg.merge_every,
+            max_trials=max_trials,
+            log=trial_log,
+            saver=saver,
+            save_every=p["save_every"],
+        )
+        trainer.on_trial_end.append(self._after_trial)
+        return trainer
+
+    def _make_endpoints(self) -> None:
         log = self.get_logger()
         self.cmd_pub = self.create_publisher(
-            TwistStamped if stamped else Twist,
+            TwistStamped if self.p["stamped"] else Twist,
             "cmd_vel",
             ros_io.COMMAND_QOS,
             event_callbacks=ros_io.warn_only_pub(log, "cmd_vel"),
         )
-        self.lockstep = self._sim_time()
+        self.lockstep = bool(self.get_parameter("use_sim_time").value)
         self.last_tick = -1.0
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
         subs = {
@@ -173,127 +170,99 @@ class Planner(Node):
             Float64MultiArray, "~/snapshot", ros_io.LATCHED_QOS, event_callbacks=quiet()
         )
         self.diag_pub = self.create_publisher(
-            DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet()
+            DiagnosticArray,
+            "/diagnostics",
+            10,
+            event_callbacks=quiet(),
         )
-        # its own callback group: a merge during a trial awaits the trial's end, and the control
-        # loop (default group) must keep running meanwhile
+        # own callback groups: a merge or save during a trial awaits the trial's end, and the
+        # control loop (default group) must keep running meanwhile
         self.create_service(
             Trigger, "~/merge", self._on_merge, callback_group=MutuallyExclusiveCallbackGroup()
         )
-        self.create_service(Trigger, "~/save", self._on_save)
+        self.create_service(
+            Trigger, "~/save", self._on_save, callback_group=MutuallyExclusiveCallbackGroup()
+        )
+        self.create_service(Trigger, "~/continue", self._on_continue)
         self.reset_client = self.create_client(Trigger, self.p["reset_service"])
+        steady = rclpy.clock.Clock(clock_type=STEADY)
         if self.lockstep:
             # one tick per observation of a new clock period (see _on_input); a wall-clock
-            # watchdog publishes zero if the sim goes silent
+            # watchdog stops the robot if the sim goes silent
             self.create_timer(
-                min(self.p["input_timeout"] / 2, 0.5),
-                self._watchdog,
-                clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME),
+                min(self.p["input_timeout"] / 2, 0.5), self._guarded(self._watchdog), clock=steady
             )
         else:
-            self.create_timer(self.period, self._tick)
-        self.create_timer(
-            1.0,
-            self._diagnostics,
-            clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME),
-        )
-        self.get_logger().info(
-            f"task {self.cfg.task.kind} ({self.cfg.path}), {self.agent.kind} learner with "
-            f"{self.agent.n_cells} cells, {self.p['control_rate']} Hz, speed {speed:.3g} m/s, "
-            f"inputs {', '.join(self.task.needs)}; waiting for input"
-        )
+            self.create_timer(self.period, self._guarded(self._tick))
+        self.create_timer(0.05, self._guarded(self._reset_watchdog), clock=steady)
+        self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady)
 
-    # -- parameters ----------------------------------------------------------------------------
-    def _sim_time(self) -> bool:
-        return bool(self.get_parameter("use_sim_time").value)
+    # -- faults ----------------------------------------------------------------------------------
+    def _guarded(self, fn: Any) -> Any:
+        """A callback that cannot take the node down: a failure is counted, logged (throttled),
+        shown at ERROR in /diagnostics, and the robot is commanded zero."""
 
-    def _declare_and_validate(self) -> tuple[RunConfig, dict[str, Any]]:
-        p: dict[str, Any] = {}
-        _, doc, _, _ = NODE_PARAMS["task_file"]
-        p["task_file"] = self.declare_parameter(
-            "task_file", "", ros_io.descriptor("task_file", doc, "")
-        ).value
-        path = Path(p["task_file"]) if p["task_file"] else config_dir() / "open_maze.yaml"
-        defaults = read_params(path, "tdavq_planner")
-        for name, (default, doc, lo, hi) in NODE_PARAMS.items():
-            if name != "task_file":
-                default = defaults.get(name, default)  # the task file may set node defaults
-                p[name] = self.declare_parameter(
-                    name, default, ros_io.descriptor(name, doc, default, lo, hi)
-                ).value
-        values: dict[str, Any] = {}
-        # every learner/task option is a parameter, with the file's value or the code default
-        full = {
-            f"learner.{k}": v
-            for k, v in LearnerConfig().to_dict().items()
-            if k not in ("dim", "n_actions", "scale")
-        }
-        full.update(
-            {
-                f"task.{f.name}": getattr(TaskParams(), f.name)
-                for f in dataclasses.fields(TaskParams)
-                if f.name != "extra"
-            }
-        )
-        full["learner.kind"] = "tdavq"
-        full.update({k: v for k, v in defaults.items() if k not in NODE_PARAMS})
-        for key, default in full.items():
-            if isinstance(default, tuple):  # ROS parameters hold lists, not tuples
-                full[key] = [float(x) for x in default]
-        for key, default in full.items():
-            doc = FILE_DOCS.get(key) or _choice_doc(key) or f"{key} (see README)"
-            values[key] = self.declare_parameter(
-                key, default, ros_io.descriptor(key, doc, default)
-            ).value
-        for key, v in values.items():
-            if isinstance(v, (list, tuple)):
-                values[key] = list(v)
-        unknown = sorted(
-            set(getattr(self, "_parameter_overrides", {})) - set(values) - set(p) - {"use_sim_time"}
-        )
-        if unknown:
-            raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
-        cfg = RunConfig.from_params(values, path)  # ValueError names the bad parameter
-        if p["checkpoint"] and not Path(p["checkpoint"]).is_file():
-            raise ValueError(f"checkpoint: no such file {p['checkpoint']!r}")
-        return cfg, p
+        def run(*args: Any) -> Any:
+            try:
+                return fn(*args)
+            except Exception as e:
+                self._fault(fn.__name__, e)
+                return None
 
-    def _make_agent(self) -> TDLearner:
-        if self.p["checkpoint"]:
-            agent = load(self.p["checkpoint"], expect=self.cfg.learner)
-            self.get_logger().info(
-                f"continuing from {self.p['checkpoint']}: trial "
-                f"{agent.trial}, {agent.n_cells} cells"
-            )
-            return agent
-        return self.cfg.make_agent(self.p["seed"])
+        return run
+
+    def _fault(self, where: str, e: BaseException) -> None:
+        self.faults += 1
+        self.last_fault = f"{where}: {type(e).__name__}: {e}"
+        self.last_fault_wall = time.monotonic()
+        self.get_logger().error(
+            f"callback failed ({self.faults} so far), robot stopped: {self.last_fault}",
+            throttle_duration_sec=5.0,
+        )
+        try:
+            self._publish(-1, self._now())
+        except Exception:  # the stop itself failed: nothing more to do here
+            pass
+
+    def _on_save_error(self, message: str) -> None:  # called from the writer thread
+        self.get_logger().error(message, throttle_duration_sec=10.0)
 
     # -- inputs --------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _on_input(self, name: str, conv: Any):
         frame = self.p["frame_id"]
-        stale = self.p["stale_after"]
+        stale, future = self.p["stale_after"], self.p["max_future"]
+        needs = self.task.needs
+        reject_value = self.task.reject
+
+        def reject(reason: str) -> None:
+            self.rejected[reason] += 1
 
         def cb(msg: Any) -> None:
             if name != "range" and msg.header.frame_id != frame:
-                self.rejected["frame"] += 1
-                return
+                return reject("frame")
             v = conv(msg)
-            if not ros_io.finite(v) and name != "range":
-                self.rejected["nan"] += 1
-                return
+            if name != "range":
+                why = reject_value(name, v)
+                if why is not None:
+                    return reject(why)
             st = ros_io.stamp_to_s(msg.header.stamp)
-            if stale > 0.0:
-                now = self.get_clock().now().nanoseconds * 1e-9
-                if now - st > stale:
-                    self.rejected["stale"] += 1
-                    return
+            if stale > 0.0 or future > 0.0:
+                now = self._now()
+                if now > 0.0:  # sim time before the first /clock reads 0: nothing to compare
+                    if stale > 0.0 and now - st > stale:
+                        return reject("stale")
+                    if future > 0.0 and st - now > future:
+                        return reject("future")
+            if st < self.stamp.get(name, -math.inf):
+                return reject("order")
             self.latest[name] = v
             self.stamp[name] = st
             self.heard[name] = time.monotonic()
             self.last_obs_wall = time.perf_counter()
-            if all(k in self.latest for k in self.task.needs) and all(
-                self.stamp[k] == st for k in self.task.needs
-            ):
+            if all(k in self.latest for k in needs) and all(self.stamp[k] == st for k in needs):
                 self.seq += 1
                 if self.lockstep and st > self.last_tick:
                     # lock-step: the sim advanced the clock by one control period and this is
@@ -302,10 +271,11 @@ class Planner(Node):
                     self._count_tick()
                     self.silent = []
                     self._step(st)
+            return None
 
-        return cb
+        return self._guarded(cb)
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def _obs(self) -> dict[str, Any]:
         return {k: self.latest[k] for k in self.task.needs}
 
     # -- control loop --------------------------------------------------------------------------
@@ -319,38 +289,44 @@ class Planner(Node):
     def _tick(self) -> None:
         """Real-time control tick (a timer at control_rate on the node's clock)."""
         self._count_tick()
-        self._check_silence()
-        self._step(self.get_clock().now().nanoseconds * 1e-9)
-
-    def _check_silence(self) -> None:
-        wall = time.monotonic()
-        self.silent = [
-            k for k in self.task.needs if wall - self.heard.get(k, -1e9) > self.p["input_timeout"]
-        ]
+        if self._check_silence():
+            return
+        self._step(self._now())
 
     def _watchdog(self) -> None:
         """Lock-step: ticks come with the observations; stop if they stop coming."""
         self._check_silence()
-        if self.silent:
-            self._publish(-1, self.get_clock().now().nanoseconds * 1e-9)
+
+    def _check_silence(self) -> bool:
+        """True (and the robot stopped, the running trial aborted) while an input is silent."""
+        wall = time.monotonic()
+        self.silent = [
+            k for k in self.task.needs if wall - self.heard.get(k, -1e9) > self.p["input_timeout"]
+        ]
+        if not self.silent:
+            return False
+        for k in self.silent:  # a new driver may start its clock anywhere
+            self.stamp.pop(k, None)
+        if self.trainer.phase is Phase.RUNNING:
+            self.get_logger().warn(
+                f"input silent for {self.p['input_timeout']} s ({', '.join(self.silent)}): "
+                f"robot stopped, trial {self.agent.trial + 1} aborted"
+            )
+            self.trainer.abort_trial()
+        self._publish(-1, self._now())
+        return True
 
     def _step(self, now: float) -> None:
         """One control tick: learn from the latest observation, command the next action."""
         u = -1
-        if self.done or self.silent or self.state == "resetting":
-            pass
-        elif self.state == "idle":
-            if all(k in self.latest for k in self.task.needs) and self.seq > self.need_seq:
-                u = self.agent.start_trial(self.task.reset(self._obs()))
-                self.trial_return = 0.0
-                self.state = "run"
-        else:
-            x, g, terminal, bumped = self.task.step(self._obs())
-            self.trial_return += g
-            u = self.agent.step(g, x, terminal, bumped)
-            if terminal or self.agent.trial_steps >= self.cfg.max_steps:
-                self._end_trial(success=terminal)
-                u = -1
+        ph = self.trainer.phase
+        ready = all(k in self.latest for k in self.task.needs)
+        if ready and (ph is Phase.RUNNING or (ph is Phase.WAITING and self.seq > self.need_seq)):
+            try:
+                u = self.trainer.observe(self._obs())
+            except ValueError as e:  # the learner refused the state: a rejection, not a fault
+                self.rejected["learner"] += 1
+                self.get_logger().warn(f"state refused: {e}", throttle_duration_sec=5.0)
         self._publish(u, now)
 
     def _publish(self, u: int, now: float) -> None:
@@ -370,204 +346,265 @@ class Planner(Node):
         if u >= 0 and self.last_obs_wall:
             self.latencies.append(time.perf_counter() - self.last_obs_wall)
 
-    def _end_trial(self, success: bool) -> None:
+    # -- trial ends and resets -----------------------------------------------------------------
+    def _after_trial(self, r: TrialResult) -> None:
+        """Called by the trainer when a trial has ended (logged, merged, autosaved)."""
         a = self.agent
-        steps = a.trial_steps
-        a.end_trial()
-        merged = ""
-        if (self.cfg.merge_every and a.trial % self.cfg.merge_every == 0) or self.pending_merge:
-            before, after = a.merge() if hasattr(a, "merge") else (a.n_cells, a.n_cells)
-            merged = f", merged {before} -> {after} cells"
-            for f in self.pending_merge:
-                f.set_result((before, after))
-            self.pending_merge = []
-        row = [
-            a.trial,
-            steps,
-            self.trial_return,
-            float(success),
-            a.n_cells,
-            a.config.epsilon(a.trial - 1),
-        ]
-        self.results.append(row)
-        self.trial_pub.publish(ros_io.trial_msg(row))
+        self.trial_pub.publish(
+            ros_io.trial_msg([r.trial, r.steps, r.ret, float(r.success), r.cells, r.epsilon])
+        )
+        if self.pending_saves:
+            self._save_and_answer()
         if a.trial % self.p["snapshot_every"] == 0:
             self._publish_codebook()
-        if a.trial % 100 == 0 or merged:
-            ok = np.mean([r[3] for r in self.results[-100:]])
+        if a.trial % 100 == 0 or r.merged or r.end == "aborted":
+            recent = self.trainer.results[-100:]
+            ok = sum(x.success for x in recent) / len(recent)
             self.get_logger().info(
-                f"trial {a.trial}: success over last 100 {ok:.0%}, "
-                f"{a.n_cells} cells, eps {a.epsilon:.2f}{merged}"
+                f"trial {a.trial} ({r.end}): success over last {len(recent)} {ok:.0%}, "
+                f"{a.n_cells} cells, eps {a.epsilon:.2f}"
+                + (f", merged away {r.merged} cells" if r.merged else "")
             )
-        if self.max_trials and a.trial >= self.max_trials:
-            self.done = True
-            path = save(a, self.p["save_path"])
-            self.get_logger().info(f"done after {a.trial} trials; checkpoint {path}")
+        if self.closing:
+            return
+        if self.trainer.phase is Phase.DONE:
+            self.trainer.saver.flush()
+            self.get_logger().info(f"done after {a.trial} trials; checkpoint {self.save_path}")
             self._publish_codebook()
             if self.p["exit_when_done"]:
                 raise SystemExit(0)
             return
-        self.state = "resetting"
-        self._call_reset()
+        self._begin_reset()
+
+    def _begin_reset(self) -> None:
+        mode = self.p["reset_mode"]
+        if mode == "none":  # reset-free: the next trial starts where the robot is
+            self._world_reset()
+        elif mode == "operator":
+            self.waiting_operator = True
+            self.get_logger().info(
+                f"trial {self.agent.trial} ended: waiting for a person to put the robot back and "
+                f"call {self.get_fully_qualified_name()}/continue"
+            )
+        else:
+            self._call_reset()
+
+    def _world_reset(self) -> None:
+        self.need_seq = self.seq  # start on an observation newer than this moment
+        self.trainer.world_reset()
 
     def _call_reset(self) -> None:
         if not self.reset_client.service_is_ready():
-            self.get_logger().warn(
-                f"reset service {self.p['reset_service']} not available; retrying",
-                throttle_duration_sec=5.0,
-            )
-            self.create_timer(0.2, self._retry_reset_once)
+            self._reset_failed(f"reset service {self.p['reset_service']} not available")
             return
-        fut = self.reset_client.call_async(Trigger.Request())
-        fut.add_done_callback(self._on_reset_done)
+        self.reset_sent = time.monotonic()
+        self.reset_future = self.reset_client.call_async(Trigger.Request())
+        self.reset_future.add_done_callback(self._guarded(self._on_reset_done))
 
-    def _retry_reset_once(self) -> None:
-        for t in list(self.timers):
-            if t.callback == self._retry_reset_once:
-                self.destroy_timer(t)
-        self._call_reset()
+    def _reset_failed(self, why: str) -> None:
+        self.reset_attempts += 1
+        self.reset_error = why
+        self.reset_future = None
+        backoff = min(0.25 * 2 ** (self.reset_attempts - 1), 10.0)
+        self.reset_retry_at = time.monotonic() + backoff
+        self.get_logger().error(
+            f"{why} (attempt {self.reset_attempts}); retrying in {backoff:.2f} s, robot stopped",
+            throttle_duration_sec=5.0,
+        )
+
+    def _reset_watchdog(self) -> None:
+        """Time out an unanswered reset call, and retry a failed one when its back-off ends."""
+        if self.trainer.phase is not Phase.RESETTING or self.p["reset_mode"] != "service":
+            return
+        now = time.monotonic()
+        fut = self.reset_future
+        if fut is not None:
+            if not fut.done() and now - self.reset_sent > self.p["reset_timeout"]:
+                self.reset_client.remove_pending_request(fut)
+                self._reset_failed(
+                    f"reset service {self.p['reset_service']} gave no answer in "
+                    f"{self.p['reset_timeout']} s"
+                )
+        elif now >= self.reset_retry_at:
+            self._call_reset()
 
     def _on_reset_done(self, fut: Future) -> None:
+        if fut is not self.reset_future:
+            return  # an answer to a call that had timed out
         res = fut.result()
         if res is None or not res.success:
-            self.get_logger().warn(f"reset failed: {getattr(res, 'message', 'no answer')}")
-        self.need_seq = self.seq  # start on an observation newer than this answer
-        self.state = "idle"
+            why = getattr(res, "message", "") or "no answer"
+            self._reset_failed(f"reset service {self.p['reset_service']} failed: {why}")
+            return
+        if self.reset_attempts:
+            self.get_logger().info(f"reset answered after {self.reset_attempts} failed attempts")
+        self.reset_attempts, self.reset_error, self.reset_future = 0, "", None
+        self._world_reset()
 
     # -- services ------------------------------------------------------------------------------
     async def _on_merge(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         if not hasattr(self.agent, "merge"):
             resp.success, resp.message = False, "the grid learner has no codebook to merge"
             return resp
-        if self.state == "run":
-            fut = Future()
-            self.pending_merge.append(fut)
-            before, after = await fut
-            when = "at the end of the trial"
-        else:
-            before, after = self.agent.merge()
+        fut = Future()
+        now = self.trainer.request_merge(lambda b, a: fut.set_result((b, a)))
+        before, after = await fut
+        if now:
             self._publish_codebook()
-            when = "now"
         resp.success = True
+        when = "now" if now else "at the end of the trial"
         resp.message = f"merged {when}: cells before {before}, after {after}"
         return resp
 
-    def _on_save(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+    async def _on_save(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        fut = Future()
+        self.pending_saves.append(fut)
+        if self.trainer.phase is not Phase.RUNNING:
+            self._save_and_answer()
+        resp.success, resp.message = await fut
+        return resp
+
+    def _save_and_answer(self) -> None:
+        """Write a checkpoint now (between trials) and answer the waiting ~/save calls."""
+        saver = self.trainer.saver
         try:
-            path = save(self.agent, self.p["save_path"])
-            resp.success, resp.message = True, f"saved {path} ({self.agent.n_cells} cells)"
-        except OSError as e:
-            resp.success, resp.message = False, f"save failed: {e}"
+            self.trainer.save_now()
+            saver.flush(10.0)
+            ok = not saver.last_error
+            msg = (
+                f"saved {self.save_path} at trial {self.agent.trial} ({self.agent.n_cells} cells)"
+                if ok
+                else f"save failed: {saver.last_error}"
+            )
+        except Exception as e:  # a save that cannot even be snapshotted
+            ok, msg = False, f"save failed: {type(e).__name__}: {e}"
+        for f in self.pending_saves:
+            f.set_result((ok, msg))
+        self.pending_saves = []
+
+    def _on_continue(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        if not self.waiting_operator:
+            resp.success = False
+            resp.message = (
+                f"not waiting for a person (phase {self.trainer.phase.value}, reset_mode "
+                f"{self.p['reset_mode']})"
+            )
+            return resp
+        self.waiting_operator = False
+        self._world_reset()
+        resp.success = True
+        resp.message = f"trial {self.agent.trial + 1} starts on the next observation"
         return resp
 
     # -- outputs for people and bags -------------------------------------------------------------
     def _publish_codebook(self) -> None:
         a = self.agent
-        cw = np.asarray(a.codewords)
-        q = np.asarray(a.q)
-        self.snapshot_pub.publish(ros_io.snapshot_msg(cw, q, self.agent.config.scale))
-        frame = self.p["frame_id"]
-        stamp = self.get_clock().now().to_msg()
-        clear = Marker(action=Marker.DELETEALL)
-        clear.header.frame_id = frame
-        pts = Marker(ns="codewords", id=0, type=Marker.SPHERE_LIST, action=Marker.ADD)
-        arrows = Marker(ns="greedy", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
-        for m in (pts, arrows):
-            m.header.frame_id, m.header.stamp = frame, stamp
-            m.pose.orientation.w = 1.0
+        cw, q = a.codewords, a.q
+        self.snapshot_pub.publish(ros_io.snapshot_msg(cw, q, a.config.scale))
         size = 0.3 * self.cfg.task.step * self.cfg.task.unit
-        pts.scale.x = pts.scale.y = pts.scale.z = size
-        arrows.scale.x = size / 4
-        arrows.color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0)
-        from geometry_msgs.msg import Point
-
-        greedy = q.argmax(axis=1) if len(q) else []
-        for c, g in zip(cw, greedy):
-            x, y = float(c[0]), float(c[1])
-            pts.points.append(Point(x=x, y=y))
-            r, gg, b = _COLOURS[int(g) % len(_COLOURS)]
-            pts.colors.append(ColorRGBA(r=r, g=gg, b=b, a=1.0))
-            dx, dy = self.task.command(int(g))
-            arrows.points += [Point(x=x, y=y), Point(x=x + dx * 2 * size, y=y + dy * 2 * size)]
-        self.codebook_pub.publish(MarkerArray(markers=[clear, pts, arrows]))
+        self.codebook_pub.publish(
+            codebook_markers(
+                cw,
+                q,
+                self.task.directions,
+                self.p["frame_id"],
+                self.get_clock().now().to_msg(),
+                size,
+            )
+        )
 
     def _diagnostics(self) -> None:
-        a = self.agent
-        periods = np.diff(np.asarray(self.tick_times)) if len(self.tick_times) > 2 else []
-        rate = 1.0 / np.mean(periods) if len(periods) else 0.0
-        lat = np.asarray(self.latencies) * 1e3
-
-        def kv(**kw: Any) -> list[KeyValue]:
-            return [KeyValue(key=k, value=str(v)) for k, v in kw.items()]
-
-        ok, warn = DiagnosticStatus.OK, DiagnosticStatus.WARN
-        loop = DiagnosticStatus(
-            name="tdavq_planner: control loop",
-            hardware_id="tdavq",
-            level=ok if not self.missed or self.lockstep else warn,
-            message=f"{rate:.1f} Hz",
-            values=kv(
-                target_rate=self.p["control_rate"],
-                achieved_rate=f"{rate:.2f}",
-                ticks=self.ticks,
-                missed_ticks=self.missed,
-                latency_p50_ms=f"{np.percentile(lat, 50):.3f}" if len(lat) else "nan",
-                latency_p99_ms=f"{np.percentile(lat, 99):.3f}" if len(lat) else "nan",
-            ),
+        a, tr = self.agent, self.trainer
+        periods = [b - x for x, b in zip(list(self.tick_times)[:-1], list(self.tick_times)[1:])]
+        rate = 1.0 / (sum(periods) / len(periods)) if periods else 0.0
+        loop = status(
+            "control loop",
+            OK if not self.missed or self.lockstep else WARN,
+            f"{rate:.1f} Hz",
+            target_rate=self.p["control_rate"],
+            achieved_rate=f"{rate:.2f}",
+            ticks=self.ticks,
+            missed_ticks=self.missed,
+            latency_p50_ms=percentile_ms(self.latencies, 50),
+            latency_p99_ms=percentile_ms(self.latencies, 99),
         )
-        succ = np.mean([r[3] for r in self.results[-100:]]) if self.results else 0.0
-        book = DiagnosticStatus(
-            name="tdavq_planner: learner",
-            hardware_id="tdavq",
-            level=ok,
-            message=f"trial {a.trial}, {a.n_cells} cells",
-            values=kv(
-                trial=a.trial,
-                cells=a.n_cells,
-                epsilon=f"{a.epsilon:.3f}",
-                state=self.state,
-                success_last100=f"{succ:.3f}",
-                done=self.done,
-            ),
+        recent = tr.results[-100:]
+        succ = sum(r.success for r in recent) / len(recent) if recent else 0.0
+        learner = status(
+            "learner",
+            OK,
+            f"trial {a.trial}, {a.n_cells} cells",
+            trial=a.trial,
+            cells=a.n_cells,
+            epsilon=f"{a.epsilon:.3f}",
+            state=tr.phase.value,
+            success_last100=f"{succ:.3f}",
+            done=tr.phase is Phase.DONE,
         )
-        inputs = DiagnosticStatus(
-            name="tdavq_planner: inputs",
-            hardware_id="tdavq",
-            level=warn if self.silent else ok,
-            message=f"silent: {', '.join(self.silent)} (zero velocity)" if self.silent else "ok",
-            values=kv(
-                **{f"rejected_{k}": v for k, v in self.rejected.items()},
-                silent=",".join(self.silent),
-            ),
+        silent = ", ".join(self.silent)
+        inputs = status(
+            "inputs",
+            WARN if self.silent else OK,
+            f"silent: {silent} (zero velocity)" if self.silent else "ok",
+            **{f"rejected_{k}": v for k, v in self.rejected.items()},
+            silent=",".join(self.silent),
         )
-        arr = DiagnosticArray(status=[loop, book, inputs])
+        mode = self.p["reset_mode"]
+        if self.reset_error:
+            level, msg = ERROR, f"{self.reset_error}; retrying (zero velocity)"
+        elif self.waiting_operator:
+            level, msg = WARN, "waiting for a person: put the robot back, then call ~/continue"
+        else:
+            level, msg = OK, tr.phase.value
+        reset = status(
+            "reset",
+            level,
+            msg,
+            mode=mode,
+            failed_attempts=self.reset_attempts,
+            waiting_operator=self.waiting_operator,
+        )
+        sv = tr.saver
+        ck = status(
+            "checkpoint",
+            ERROR if sv.last_error else OK,
+            f"not written: {sv.last_error}" if sv.last_error else f"trial {sv.saved_trial}",
+            path=self.save_path,
+            saved_trial=sv.saved_trial,
+            failures=sv.failures,
+            last_write_ms=f"{sv.last_write_s * 1e3:.2f}",
+            last_error=sv.last_error,
+        )
+        recent_fault = time.monotonic() - self.last_fault_wall < FAULT_HOLD_S
+        faults = status(
+            "faults",
+            ERROR if recent_fault else OK,
+            self.last_fault if recent_fault else "none recently",
+            callback_errors=self.faults,
+            last_error=self.last_fault,
+        )
+        arr = DiagnosticArray(status=[loop, learner, inputs, reset, ck, faults])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
 
-
-_COLOURS = [
-    (0.55, 0.83, 0.78),
-    (0.99, 0.71, 0.38),
-    (0.75, 0.73, 0.85),
-    (0.98, 0.50, 0.45),
-    (0.50, 0.69, 0.83),
-    (0.70, 0.87, 0.41),
-    (0.99, 0.80, 0.90),
-    (0.85, 0.85, 0.85),
-]
-
-
-def _choice_doc(key: str) -> str:
-    name = key.split(".", 1)[-1]
-    if key.startswith("learner.") and name in CHOICES:
-        return f"{name}: one of {', '.join(CHOICES[name])} (README: Options)"
-    return ""
+    # -- the end ---------------------------------------------------------------------------------
+    def finish(self) -> None:
+        """On shutdown: stop the robot, keep every finished trial on disk, close the log."""
+        self.closing = True
+        tr = self.trainer
+        if tr.saver.saved_trial < self.agent.trial or self.pending_saves:
+            tr.abort_trial()  # the open trial cannot be saved half-way; finished ones can
+            tr.save_now()
+        tr.close()
 
 
 def main(args: list[str] | None = None) -> int:
     def stop(node: Planner) -> None:
-        if node.context.ok():  # after Ctrl-C the context is gone; drivers time out anyway
-            node._publish(-1, node.get_clock().now().nanoseconds * 1e-9)  # leave it stopped
+        try:
+            if node.context.ok():  # after Ctrl-C the context is gone; drivers time out anyway
+                node._publish(-1, node._now())  # leave it stopped
+        finally:
+            node.finish()
 
     return ros_io.run_node(Planner, "tdavq_planner", args, on_exit=stop)
 

@@ -1,0 +1,194 @@
+"""The planner's parameters: its own (``NODE_PARAMS``) and every key of the task file.
+
+Each one is declared with a description (and a range for numbers); the task-file groups
+(``task.*``, ``learner.*``, ``run.*``, ``grid.*``) are validated by ``RunConfig.from_params``,
+which names the bad key. An unknown parameter name stops the node with its name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from rcl_interfaces.msg import ParameterType
+
+from tdavq_ros.core import LearnerConfig
+from tdavq_ros.core.config import CHOICES
+from tdavq_ros.nodes import ros_io
+from tdavq_ros.training.run_config import RunConfig, config_dir, read_params
+from tdavq_ros.training.tasks import TaskParams
+
+RESET_MODES = ("service", "operator", "none")
+
+#: Node-level parameters: name -> (default, description, lo, hi)
+NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
+    "task_file": (
+        "",
+        "task parameter file (config/*.yaml) whose planner section gives the "
+        "defaults; empty = the installed open_maze.yaml",
+        None,
+        None,
+    ),
+    "control_rate": (10.0, "control loop rate (Hz): one learner step per tick", 0.1, 10000.0),
+    "speed": (0.0, "commanded speed (m/s); 0 = one task step per control period", 0.0, 100.0),
+    "stamped": (True, "publish geometry_msgs/TwistStamped (false: plain Twist)", None, None),
+    "frame_id": ("map", "frame the pose/wrench must be in (others are rejected)", None, None),
+    "input_timeout": (
+        1.0,
+        "s (wall clock) of silence on a needed input before stopping (the running trial is "
+        "aborted)",
+        0.001,
+        3600.0,
+    ),
+    "stale_after": (
+        0.0,
+        "s: reject messages whose stamp is older than this (0 = off)",
+        0.0,
+        3600.0,
+    ),
+    "max_future": (
+        1.0,
+        "s: reject messages stamped further ahead of the node's clock than this (0 = off)",
+        0.0,
+        3600.0,
+    ),
+    "reset_mode": (
+        "service",
+        "between trials: service (call reset_service), operator (wait for ~/continue from a "
+        "person who put the robot back) or none (the next trial starts where the robot is)",
+        None,
+        None,
+    ),
+    "reset_service": ("/tdavq_sim/reset", "std_srvs/Trigger called between trials", None, None),
+    "reset_timeout": (
+        5.0,
+        "s to wait for the reset service's answer before retrying (with back-off)",
+        0.01,
+        3600.0,
+    ),
+    "checkpoint": ("", "learner checkpoint (.npz) to start from (a new trial log)", None, None),
+    "save_path": (
+        "tdavq_checkpoint.npz",
+        "checkpoint written every save_every trials, by ~/save and at the end; the trial log "
+        "is <save_path without .npz>.trials.csv beside it",
+        None,
+        None,
+    ),
+    "save_every": (1, "autosave the checkpoint every N trials (0 = only at the end)", 0, 10**9),
+    "resume": (
+        False,
+        "continue from save_path and its trial log if they exist (trial numbers, epsilon, "
+        "merges and the log carry on)",
+        None,
+        None,
+    ),
+    "max_trials": (
+        0,
+        "stop learning after this many trials (0 = run.trials; -1 = never)",
+        -1,
+        10**9,
+    ),
+    "exit_when_done": (
+        False,
+        "shut the node down after max_trials (for scripted runs)",
+        None,
+        None,
+    ),
+    "snapshot_every": (1, "publish ~/snapshot and ~/codebook every N trials", 1, 10**9),
+    "seed": (0, "learner random seed", 0, 2**31 - 1),
+}
+
+#: Descriptions of the task-file groups' parameters (learner.*, task.*, run.*, grid.*).
+FILE_DOCS: dict[str, str] = {
+    "learner.kind": "tdavq (adaptive codebook) or grid (uniform-grid control)",
+    "learner.chi": "accReward threshold chi for appending a codeword",
+    "learner.delta": "minimum resolution delta (scaled units)",
+    "learner.rho": "merge threshold rho on the Q-profile difference",
+    "learner.alpha": "TD step size alpha",
+    "learner.gamma": "discount gamma",
+    "learner.lam": "trace decay lambda",
+    "learner.q_init": "initial action value",
+    "learner.epsilon_start": "epsilon at trial 0",
+    "learner.epsilon_end": "epsilon after the decay",
+    "learner.epsilon_decay_trials": "trials over which epsilon decays",
+    "learner.state_limit": "refuse states with a scaled component beyond +- this",
+    "task.workspace": "where the robot can be, [x0, y0, x1, y1] units; poses beyond are rejected",
+    "task.workspace_margin": "units of slack around task.workspace before a pose is rejected",
+    "task.max_force": "peg: |Fx|, |Fy| above this (N) are rejected as glitches (0 = off)",
+    "task.max_torque": "peg: |Mz| above this (N m) is rejected as a glitch (0 = off)",
+    "run.trials": "trials in a run",
+    "run.max_steps": "step limit of a trial",
+    "run.merge_every": "merge the codebook every N trials (0 = never)",
+}
+
+
+def _choice_doc(key: str) -> str:
+    name = key.split(".", 1)[-1]
+    if key.startswith("learner.") and name in CHOICES:
+        return f"{name}: one of {', '.join(CHOICES[name])} (README: Options)"
+    return ""
+
+
+def declare_and_validate(node: Any) -> tuple[RunConfig, dict[str, Any]]:
+    """Declare every parameter on ``node``; the run configuration and the node's own values.
+
+    Raises ValueError naming the first bad or unknown parameter."""
+    p: dict[str, Any] = {}
+    _, doc, _, _ = NODE_PARAMS["task_file"]
+    p["task_file"] = node.declare_parameter(
+        "task_file", "", ros_io.descriptor("task_file", doc, "")
+    ).value
+    path = Path(p["task_file"]) if p["task_file"] else config_dir() / "open_maze.yaml"
+    defaults = read_params(path, "tdavq_planner")
+    for name, (default, doc, lo, hi) in NODE_PARAMS.items():
+        if name != "task_file":
+            default = defaults.get(name, default)  # the task file may set node defaults
+            p[name] = node.declare_parameter(
+                name, default, ros_io.descriptor(name, doc, default, lo, hi)
+            ).value
+    values: dict[str, Any] = {}
+    # every learner/task option is a parameter, with the file's value or the code default
+    full = {
+        f"learner.{k}": v
+        for k, v in LearnerConfig().to_dict().items()
+        if k not in ("dim", "n_actions", "scale")
+    }
+    full.update(
+        {
+            f"task.{f.name}": getattr(TaskParams(), f.name)
+            for f in dataclasses.fields(TaskParams)
+            if f.name != "extra"
+        }
+    )
+    full["learner.kind"] = "tdavq"
+    full.update({k: v for k, v in defaults.items() if k not in NODE_PARAMS})
+    for key, default in full.items():
+        if isinstance(default, tuple):  # ROS parameters hold lists, not tuples
+            full[key] = [float(x) for x in default]
+    for key, default in full.items():
+        doc = FILE_DOCS.get(key) or _choice_doc(key) or f"{key} (see README)"
+        if default == []:  # an empty list has no type for ROS: declare it as doubles
+            d = ros_io.descriptor(key, doc, default)
+            d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+            values[key] = node.declare_parameter(key, default, d).value
+        else:
+            values[key] = node.declare_parameter(
+                key, default, ros_io.descriptor(key, doc, default)
+            ).value
+    for key, v in values.items():
+        if isinstance(v, (list, tuple)):
+            values[key] = list(v)
+    unknown = sorted(
+        set(getattr(node, "_parameter_overrides", {})) - set(values) - set(p) - {"use_sim_time"}
+    )
+    if unknown:
+        raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    if p["reset_mode"] not in RESET_MODES:
+        raise ValueError(
+            f"reset_mode must be one of {', '.join(RESET_MODES)}; got {p['reset_mode']!r}"
+        )
+    cfg = RunConfig.from_params(values, path)  # ValueError names the bad parameter
+    if p["checkpoint"] and not Path(p["checkpoint"]).is_file():
+        raise ValueError(f"checkpoint: no such file {p['checkpoint']!r}")
+    return cfg, p
