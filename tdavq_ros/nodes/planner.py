@@ -14,11 +14,9 @@ callback that fails is counted and the robot stopped, and the node stays up.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections import deque
-from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -32,26 +30,20 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from tdavq_ros.core import load
 from tdavq_ros.nodes import ros_io
-from tdavq_ros.nodes.planner_outputs import ERROR, OK, WARN, codebook_markers, percentile_ms, status
+from tdavq_ros.nodes.input_gate import InputGate
+from tdavq_ros.nodes.planner_outputs import codebook_markers, diagnostics
 from tdavq_ros.nodes.planner_params import declare_and_validate
-from tdavq_ros.training.autosave import Autosaver
+from tdavq_ros.nodes.planner_services import PlannerServices
+from tdavq_ros.nodes.reset_loop import ResetLoop
+from tdavq_ros.training.session import npz_path, open_trainer
 from tdavq_ros.training.trainer import Phase, Trainer
-from tdavq_ros.training.trial_log import TrialLog, TrialResult
+from tdavq_ros.training.trial_log import TrialResult
 
-#: Why an input message was rejected (counted per reason in /diagnostics).
-REASONS = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
 STEADY = rclpy.clock.ClockType.STEADY_TIME
-FAULT_HOLD_S = 30.0  # /diagnostics shows a failing callback at ERROR this long after it
 
 
-def log_path_for(save_path: Path) -> Path:
-    """The trial log beside a checkpoint: ``run.npz`` -> ``run.trials.csv``."""
-    return save_path.with_name(save_path.stem + ".trials.csv")
-
-
-class Planner(Node):
+class Planner(PlannerServices, Node):
     """TD-AVQ planner: pose/range/wrench in, cmd_vel out; merge/save/continue services."""
 
     def __init__(self) -> None:
@@ -62,23 +54,19 @@ class Planner(Node):
         self.speed = self.p["speed"] or self.cfg.task.step * self.cfg.task.unit / self.period
         # latest accepted inputs
         self.latest: dict[str, Any] = {}
-        self.stamp: dict[str, float] = {}
+        self.gate = InputGate(
+            self.p["frame_id"], self.task.reject, self.p["stale_after"], self.p["max_future"]
+        )
         self.heard: dict[str, float] = {}  # wall-clock time of the last accepted message
         self.seq = 0  # complete observations seen (for "a new observation after the reset")
         self.need_seq = 0
-        self.rejected = dict.fromkeys(REASONS, 0)
+        self.rejected = self.gate.rejected
         self.silent: list[str] = []
         self.last_obs_wall = 0.0
         # faults, resets, services
         self.faults = 0
         self.last_fault = ""
         self.last_fault_wall = -1e9
-        self.reset_attempts = 0  # failed reset calls since the last success
-        self.reset_error = ""
-        self.reset_future: Future | None = None
-        self.reset_sent = 0.0
-        self.reset_retry_at = 0.0
-        self.waiting_operator = False
         self.pending_saves: list[Future] = []
         self.closing = False
         # loop statistics
@@ -99,37 +87,18 @@ class Planner(Node):
     # -- set-up --------------------------------------------------------------------------------
     def _make_trainer(self) -> Trainer:
         p, cfg, log = self.p, self.cfg, self.get_logger()
-        save_path = Path(p["save_path"])
-        if save_path.suffix != ".npz":
-            save_path = save_path.with_name(save_path.name + ".npz")
-        self.save_path = save_path
-        keep = 0
-        if p["resume"] and save_path.is_file():
-            agent = load(save_path, expect=cfg.learner)
-            keep = agent.trial
-            log.info(f"resuming {save_path}: trial {agent.trial}, {agent.n_cells} cells")
-        elif p["checkpoint"]:
-            agent = load(p["checkpoint"], expect=cfg.learner)
-            log.info(f"starting from {p['checkpoint']}: trial {agent.trial}, {agent.n_cells} cells")
-        else:
-            if save_path.is_file():
-                log.warn(f"resume is false: a new run overwrites {save_path} and its trial log")
-            agent = cfg.make_agent(p["seed"])
-        trial_log = TrialLog(log_path_for(save_path), keep=keep)
-        saver = Autosaver(
-            save_path, background=True, on_error=self._on_save_error, before_write=trial_log.sync
-        )
-        saver.saved_trial = agent.trial if keep else -1
-        max_trials = {0: cfg.trials, -1: 0}.get(p["max_trials"], p["max_trials"])
-        trainer = Trainer(
-            agent,
+        self.save_path = npz_path(p["save_path"])
+        trainer = open_trainer(
+            cfg,
             self.task,
-            cfg.max_steps,
-            cfg.merge_every,
-            max_trials=max_trials,
-            log=trial_log,
-            saver=saver,
+            self.save_path,
+            resume=p["resume"],
+            checkpoint=p["checkpoint"],
+            seed=p["seed"],
+            max_trials={0: cfg.trials, -1: 0}.get(p["max_trials"], p["max_trials"]),
             save_every=p["save_every"],
+            on_error=self._on_save_error,
+            info=log.info,
         )
         trainer.on_trial_end.append(self._after_trial)
         return trainer
@@ -185,6 +154,7 @@ class Planner(Node):
         )
         self.create_service(Trigger, "~/continue", self._on_continue)
         self.reset_client = self.create_client(Trigger, self.p["reset_service"])
+        self.resets = self._make_reset_loop()
         steady = rclpy.clock.Clock(clock_type=STEADY)
         if self.lockstep:
             # one tick per observation of a new clock period (see _on_input); a wall-clock
@@ -194,7 +164,7 @@ class Planner(Node):
             )
         else:
             self.create_timer(self.period, self._guarded(self._tick))
-        self.create_timer(0.05, self._guarded(self._reset_watchdog), clock=steady)
+        self.create_timer(0.05, self._guarded(self.resets.poll), clock=steady)
         self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady)
 
     # -- faults ----------------------------------------------------------------------------------
@@ -232,37 +202,18 @@ class Planner(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_input(self, name: str, conv: Any):
-        frame = self.p["frame_id"]
-        stale, future = self.p["stale_after"], self.p["max_future"]
-        needs = self.task.needs
-        reject_value = self.task.reject
-
-        def reject(reason: str) -> None:
-            self.rejected[reason] += 1
+        needs, gate = self.task.needs, self.gate
 
         def cb(msg: Any) -> None:
-            if name != "range" and msg.header.frame_id != frame:
-                return reject("frame")
             v = conv(msg)
-            if name != "range":
-                why = reject_value(name, v)
-                if why is not None:
-                    return reject(why)
             st = ros_io.stamp_to_s(msg.header.stamp)
-            if stale > 0.0 or future > 0.0:
-                now = self._now()
-                if now > 0.0:  # sim time before the first /clock reads 0: nothing to compare
-                    if stale > 0.0 and now - st > stale:
-                        return reject("stale")
-                    if future > 0.0 and st - now > future:
-                        return reject("future")
-            if st < self.stamp.get(name, -math.inf):
-                return reject("order")
+            if not gate.check(name, msg.header.frame_id, v, st, self._now()):
+                return
             self.latest[name] = v
-            self.stamp[name] = st
             self.heard[name] = time.monotonic()
             self.last_obs_wall = time.perf_counter()
-            if all(k in self.latest for k in needs) and all(self.stamp[k] == st for k in needs):
+            stamps = gate.stamp
+            if all(k in self.latest for k in needs) and all(stamps.get(k) == st for k in needs):
                 self.seq += 1
                 if self.lockstep and st > self.last_tick:
                     # lock-step: the sim advanced the clock by one control period and this is
@@ -271,7 +222,6 @@ class Planner(Node):
                     self._count_tick()
                     self.silent = []
                     self._step(st)
-            return None
 
         return self._guarded(cb)
 
@@ -306,7 +256,7 @@ class Planner(Node):
         if not self.silent:
             return False
         for k in self.silent:  # a new driver may start its clock anywhere
-            self.stamp.pop(k, None)
+            self.gate.forget(k)
         if self.trainer.phase is Phase.RUNNING:
             self.get_logger().warn(
                 f"input silent for {self.p['input_timeout']} s ({', '.join(self.silent)}): "
@@ -376,125 +326,42 @@ class Planner(Node):
             return
         self._begin_reset()
 
+    def _make_reset_loop(self) -> ResetLoop:
+        log = self.get_logger()
+        client = self.reset_client
+
+        def call() -> Future | None:
+            if not client.service_is_ready():
+                return None
+            fut = client.call_async(Trigger.Request())
+            fut.add_done_callback(self._guarded(self._on_reset_answer))
+            return fut
+
+        return ResetLoop(
+            self.p["reset_mode"],
+            self.p["reset_timeout"],
+            call,
+            client.remove_pending_request,
+            self._world_reset,
+            log_error=lambda m: log.error(m + " (robot stopped)", throttle_duration_sec=5.0),
+            log_info=log.info,
+            name=f"reset service {self.p['reset_service']}",
+        )
+
+    def _on_reset_answer(self, fut: Future) -> None:
+        self.resets.answered(fut)
+
     def _begin_reset(self) -> None:
-        mode = self.p["reset_mode"]
-        if mode == "none":  # reset-free: the next trial starts where the robot is
-            self._world_reset()
-        elif mode == "operator":
-            self.waiting_operator = True
+        self.resets.begin()
+        if self.resets.waiting_operator:
             self.get_logger().info(
                 f"trial {self.agent.trial} ended: waiting for a person to put the robot back and "
                 f"call {self.get_fully_qualified_name()}/continue"
             )
-        else:
-            self._call_reset()
 
     def _world_reset(self) -> None:
         self.need_seq = self.seq  # start on an observation newer than this moment
         self.trainer.world_reset()
-
-    def _call_reset(self) -> None:
-        if not self.reset_client.service_is_ready():
-            self._reset_failed(f"reset service {self.p['reset_service']} not available")
-            return
-        self.reset_sent = time.monotonic()
-        self.reset_future = self.reset_client.call_async(Trigger.Request())
-        self.reset_future.add_done_callback(self._guarded(self._on_reset_done))
-
-    def _reset_failed(self, why: str) -> None:
-        self.reset_attempts += 1
-        self.reset_error = why
-        self.reset_future = None
-        backoff = min(0.25 * 2 ** (self.reset_attempts - 1), 10.0)
-        self.reset_retry_at = time.monotonic() + backoff
-        self.get_logger().error(
-            f"{why} (attempt {self.reset_attempts}); retrying in {backoff:.2f} s, robot stopped",
-            throttle_duration_sec=5.0,
-        )
-
-    def _reset_watchdog(self) -> None:
-        """Time out an unanswered reset call, and retry a failed one when its back-off ends."""
-        if self.trainer.phase is not Phase.RESETTING or self.p["reset_mode"] != "service":
-            return
-        now = time.monotonic()
-        fut = self.reset_future
-        if fut is not None:
-            if not fut.done() and now - self.reset_sent > self.p["reset_timeout"]:
-                self.reset_client.remove_pending_request(fut)
-                self._reset_failed(
-                    f"reset service {self.p['reset_service']} gave no answer in "
-                    f"{self.p['reset_timeout']} s"
-                )
-        elif now >= self.reset_retry_at:
-            self._call_reset()
-
-    def _on_reset_done(self, fut: Future) -> None:
-        if fut is not self.reset_future:
-            return  # an answer to a call that had timed out
-        res = fut.result()
-        if res is None or not res.success:
-            why = getattr(res, "message", "") or "no answer"
-            self._reset_failed(f"reset service {self.p['reset_service']} failed: {why}")
-            return
-        if self.reset_attempts:
-            self.get_logger().info(f"reset answered after {self.reset_attempts} failed attempts")
-        self.reset_attempts, self.reset_error, self.reset_future = 0, "", None
-        self._world_reset()
-
-    # -- services ------------------------------------------------------------------------------
-    async def _on_merge(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        if not hasattr(self.agent, "merge"):
-            resp.success, resp.message = False, "the grid learner has no codebook to merge"
-            return resp
-        fut = Future()
-        now = self.trainer.request_merge(lambda b, a: fut.set_result((b, a)))
-        before, after = await fut
-        if now:
-            self._publish_codebook()
-        resp.success = True
-        when = "now" if now else "at the end of the trial"
-        resp.message = f"merged {when}: cells before {before}, after {after}"
-        return resp
-
-    async def _on_save(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        fut = Future()
-        self.pending_saves.append(fut)
-        if self.trainer.phase is not Phase.RUNNING:
-            self._save_and_answer()
-        resp.success, resp.message = await fut
-        return resp
-
-    def _save_and_answer(self) -> None:
-        """Write a checkpoint now (between trials) and answer the waiting ~/save calls."""
-        saver = self.trainer.saver
-        try:
-            self.trainer.save_now()
-            saver.flush(10.0)
-            ok = not saver.last_error
-            msg = (
-                f"saved {self.save_path} at trial {self.agent.trial} ({self.agent.n_cells} cells)"
-                if ok
-                else f"save failed: {saver.last_error}"
-            )
-        except Exception as e:  # a save that cannot even be snapshotted
-            ok, msg = False, f"save failed: {type(e).__name__}: {e}"
-        for f in self.pending_saves:
-            f.set_result((ok, msg))
-        self.pending_saves = []
-
-    def _on_continue(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        if not self.waiting_operator:
-            resp.success = False
-            resp.message = (
-                f"not waiting for a person (phase {self.trainer.phase.value}, reset_mode "
-                f"{self.p['reset_mode']})"
-            )
-            return resp
-        self.waiting_operator = False
-        self._world_reset()
-        resp.success = True
-        resp.message = f"trial {self.agent.trial + 1} starts on the next observation"
-        return resp
 
     # -- outputs for people and bags -------------------------------------------------------------
     def _publish_codebook(self) -> None:
@@ -514,76 +381,7 @@ class Planner(Node):
         )
 
     def _diagnostics(self) -> None:
-        a, tr = self.agent, self.trainer
-        periods = [b - x for x, b in zip(list(self.tick_times)[:-1], list(self.tick_times)[1:])]
-        rate = 1.0 / (sum(periods) / len(periods)) if periods else 0.0
-        loop = status(
-            "control loop",
-            OK if not self.missed or self.lockstep else WARN,
-            f"{rate:.1f} Hz",
-            target_rate=self.p["control_rate"],
-            achieved_rate=f"{rate:.2f}",
-            ticks=self.ticks,
-            missed_ticks=self.missed,
-            latency_p50_ms=percentile_ms(self.latencies, 50),
-            latency_p99_ms=percentile_ms(self.latencies, 99),
-        )
-        recent = tr.results[-100:]
-        succ = sum(r.success for r in recent) / len(recent) if recent else 0.0
-        learner = status(
-            "learner",
-            OK,
-            f"trial {a.trial}, {a.n_cells} cells",
-            trial=a.trial,
-            cells=a.n_cells,
-            epsilon=f"{a.epsilon:.3f}",
-            state=tr.phase.value,
-            success_last100=f"{succ:.3f}",
-            done=tr.phase is Phase.DONE,
-        )
-        silent = ", ".join(self.silent)
-        inputs = status(
-            "inputs",
-            WARN if self.silent else OK,
-            f"silent: {silent} (zero velocity)" if self.silent else "ok",
-            **{f"rejected_{k}": v for k, v in self.rejected.items()},
-            silent=",".join(self.silent),
-        )
-        mode = self.p["reset_mode"]
-        if self.reset_error:
-            level, msg = ERROR, f"{self.reset_error}; retrying (zero velocity)"
-        elif self.waiting_operator:
-            level, msg = WARN, "waiting for a person: put the robot back, then call ~/continue"
-        else:
-            level, msg = OK, tr.phase.value
-        reset = status(
-            "reset",
-            level,
-            msg,
-            mode=mode,
-            failed_attempts=self.reset_attempts,
-            waiting_operator=self.waiting_operator,
-        )
-        sv = tr.saver
-        ck = status(
-            "checkpoint",
-            ERROR if sv.last_error else OK,
-            f"not written: {sv.last_error}" if sv.last_error else f"trial {sv.saved_trial}",
-            path=self.save_path,
-            saved_trial=sv.saved_trial,
-            failures=sv.failures,
-            last_write_ms=f"{sv.last_write_s * 1e3:.2f}",
-            last_error=sv.last_error,
-        )
-        recent_fault = time.monotonic() - self.last_fault_wall < FAULT_HOLD_S
-        faults = status(
-            "faults",
-            ERROR if recent_fault else OK,
-            self.last_fault if recent_fault else "none recently",
-            callback_errors=self.faults,
-            last_error=self.last_fault,
-        )
-        arr = DiagnosticArray(status=[loop, learner, inputs, reset, ck, faults])
+        arr = diagnostics(self)
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
 

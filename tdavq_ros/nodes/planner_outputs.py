@@ -5,16 +5,19 @@ Message builders only (no node state): the planner passes what it measured.
 
 from __future__ import annotations
 
+import itertools
+import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+FAULT_HOLD_S = 30.0  # a failing callback shows at ERROR this long after it
 
 _COLOURS = [
     (0.55, 0.83, 0.78),
@@ -72,3 +75,78 @@ def status(name: str, level: int, message: str, **values: Any) -> DiagnosticStat
 def percentile_ms(samples: Sequence[float], q: float) -> str:
     lat = np.asarray(samples) * 1e3
     return f"{np.percentile(lat, q):.3f}" if len(lat) else "nan"
+
+
+def diagnostics(node: Any) -> DiagnosticArray:
+    """The planner's statuses: control loop, learner, inputs, reset, checkpoint, faults."""
+    a, tr, p = node.agent, node.trainer, node.p
+    ticks = list(node.tick_times)
+    periods = [b - x for x, b in itertools.pairwise(ticks)]
+    rate = 1.0 / (sum(periods) / len(periods)) if periods else 0.0
+    loop = status(
+        "control loop",
+        OK if not node.missed or node.lockstep else WARN,
+        f"{rate:.1f} Hz",
+        target_rate=p["control_rate"],
+        achieved_rate=f"{rate:.2f}",
+        ticks=node.ticks,
+        missed_ticks=node.missed,
+        latency_p50_ms=percentile_ms(node.latencies, 50),
+        latency_p99_ms=percentile_ms(node.latencies, 99),
+    )
+    recent = tr.results[-100:]
+    succ = sum(r.success for r in recent) / len(recent) if recent else 0.0
+    learner = status(
+        "learner",
+        OK,
+        f"trial {a.trial}, {a.n_cells} cells",
+        trial=a.trial,
+        cells=a.n_cells,
+        epsilon=f"{a.epsilon:.3f}",
+        state=tr.phase.value,
+        success_last100=f"{succ:.3f}",
+        done=tr.phase.value == "done",
+    )
+    silent = ", ".join(node.silent)
+    inputs = status(
+        "inputs",
+        WARN if node.silent else OK,
+        f"silent: {silent} (zero velocity)" if node.silent else "ok",
+        **{f"rejected_{k}": v for k, v in node.gate.rejected.items()},
+        silent=",".join(node.silent),
+    )
+    rs = node.resets
+    if rs.error:
+        level, msg = ERROR, f"{rs.error}; retrying (zero velocity)"
+    elif rs.waiting_operator:
+        level, msg = WARN, "waiting for a person: put the robot back, then call ~/continue"
+    else:
+        level, msg = OK, tr.phase.value
+    reset = status(
+        "reset",
+        level,
+        msg,
+        mode=rs.mode,
+        failed_attempts=rs.attempts,
+        waiting_operator=rs.waiting_operator,
+    )
+    sv = tr.saver
+    ck = status(
+        "checkpoint",
+        ERROR if sv.last_error else OK,
+        f"not written: {sv.last_error}" if sv.last_error else f"trial {sv.saved_trial}",
+        path=node.save_path,
+        saved_trial=sv.saved_trial,
+        failures=sv.failures,
+        last_write_ms=f"{sv.last_write_s * 1e3:.2f}",
+        last_error=sv.last_error,
+    )
+    recent_fault = time.monotonic() - node.last_fault_wall < FAULT_HOLD_S
+    faults = status(
+        "faults",
+        ERROR if recent_fault else OK,
+        node.last_fault if recent_fault else "none recently",
+        callback_errors=node.faults,
+        last_error=node.last_fault,
+    )
+    return DiagnosticArray(status=[loop, learner, inputs, reset, ck, faults])

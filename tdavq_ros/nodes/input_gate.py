@@ -1,0 +1,67 @@
+"""What may reach the learner: every input message passes this gate or is counted by reason.
+
+Plain Python (no rclpy; stamps and clock readings in seconds), so it is tested without ROS. A
+message is rejected, in this order, for: a wrong ``frame`` (the contract names one), a value the
+task calls impossible (``nan``/inf, a pose outside the ``workspace``, a ``wrench`` beyond the
+plausible), a stamp older than ``stale_after`` or further ahead than ``max_future`` of the
+node's clock, or a stamp older than the last one accepted on the same input (``order``). When an
+input falls silent its last stamp is forgotten (``forget``): a restarted driver may start its
+clock anywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+#: Why an input message was rejected (counted per reason in /diagnostics).
+REASONS = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
+
+
+class InputGate:
+    def __init__(
+        self,
+        frame: str,
+        reject_value: Callable[[str, Any], str | None],
+        stale_after: float = 0.0,
+        max_future: float = 0.0,
+    ) -> None:
+        """``reject_value(name, value)`` is the task's check (None: plausible)."""
+        self.frame = frame
+        self.reject_value = reject_value
+        self.stale_after, self.max_future = stale_after, max_future
+        self.rejected = dict.fromkeys(REASONS, 0)
+        self.stamp: dict[str, float] = {}  # last accepted stamp per input
+
+    def check(self, name: str, frame: str, value: Any, stamp: float, now: float) -> bool:
+        """True if the message may be used (its stamp is then remembered); else counted."""
+        why = self.why(name, frame, value, stamp, now)
+        if why is not None:
+            self.rejected[why] += 1
+            return False
+        self.stamp[name] = stamp
+        return True
+
+    def why(self, name: str, frame: str, value: Any, stamp: float, now: float) -> str | None:
+        """The reason a message is rejected, or None (nothing is counted or remembered)."""
+        if name == "range":  # not used by any task's state: only stored
+            return None
+        if frame != self.frame:
+            return "frame"
+        why = self.reject_value(name, value)
+        if why is not None:
+            return why
+        if not math.isfinite(stamp):
+            return "nan"
+        if now > 0.0:  # sim time before the first /clock reads 0: nothing to compare with
+            if self.stale_after > 0.0 and now - stamp > self.stale_after:
+                return "stale"
+            if self.max_future > 0.0 and stamp - now > self.max_future:
+                return "future"
+        if stamp < self.stamp.get(name, -math.inf):
+            return "order"
+        return None
+
+    def forget(self, name: str) -> None:
+        self.stamp.pop(name, None)

@@ -1,0 +1,74 @@
+"""The planner's services: ``~/merge``, ``~/save`` (both wait for the running trial's end) and
+``~/continue`` (operator reset mode). A mixin of the ``Planner`` node."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+from tdavq_ros.training.trainer import Phase
+
+
+class PlannerServices:
+    trainer: Any
+    agent: Any
+    resets: Any
+    p: dict[str, Any]
+    pending_saves: list[Future]
+    save_path: Any
+
+    _publish_codebook: Any  # the node's
+
+    async def _on_merge(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        if not hasattr(self.agent, "merge"):
+            resp.success, resp.message = False, "the grid learner has no codebook to merge"
+            return resp
+        fut = Future()
+        now = self.trainer.request_merge(lambda b, a: fut.set_result((b, a)))
+        before, after = await fut
+        if now:
+            self._publish_codebook()
+        resp.success = True
+        when = "now" if now else "at the end of the trial"
+        resp.message = f"merged {when}: cells before {before}, after {after}"
+        return resp
+
+    async def _on_save(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        fut = Future()
+        self.pending_saves.append(fut)
+        if self.trainer.phase is not Phase.RUNNING:
+            self._save_and_answer()
+        resp.success, resp.message = await fut
+        return resp
+
+    def _save_and_answer(self) -> None:
+        """Write a checkpoint now (between trials) and answer the waiting ~/save calls."""
+        saver = self.trainer.saver
+        try:
+            self.trainer.save_now()
+            saver.flush(10.0)
+            ok = not saver.last_error
+            msg = (
+                f"saved {self.save_path} at trial {self.agent.trial} ({self.agent.n_cells} cells)"
+                if ok
+                else f"save failed: {saver.last_error}"
+            )
+        except Exception as e:  # a save that cannot even be snapshotted
+            ok, msg = False, f"save failed: {type(e).__name__}: {e}"
+        for f in self.pending_saves:
+            f.set_result((ok, msg))
+        self.pending_saves = []
+
+    def _on_continue(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        if not self.resets.operator_continue():
+            resp.success = False
+            resp.message = (
+                f"not waiting for a person (phase {self.trainer.phase.value}, reset_mode "
+                f"{self.p['reset_mode']})"
+            )
+            return resp
+        resp.success = True
+        resp.message = f"trial {self.agent.trial + 1} starts on the next observation"
+        return resp

@@ -1,0 +1,75 @@
+"""Open an online run: a fresh learner, a checkpoint to start from, or a killed run resumed.
+
+The planner's way of starting (ROS-free, so it is tested without rclpy): the checkpoint lives at
+``save_path`` and its trial log beside it (``run.npz`` -> ``run.trials.csv``). With ``resume``
+and a checkpoint there, the learner (counters, RNG, epsilon position, codebook, Q, traces) and
+the log (cut back to the checkpoint's trial) carry on; trial numbers continue.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from tdavq_ros.core import load
+
+from .autosave import Autosaver
+from .run_config import RunConfig
+from .tasks import Task
+from .trainer import Trainer
+from .trial_log import TrialLog
+
+
+def npz_path(path: str | Path) -> Path:
+    p = Path(path)
+    return p if p.suffix == ".npz" else p.with_name(p.name + ".npz")
+
+
+def log_path_for(save_path: str | Path) -> Path:
+    """The trial log beside a checkpoint: ``run.npz`` -> ``run.trials.csv``."""
+    p = npz_path(save_path)
+    return p.with_name(p.stem + ".trials.csv")
+
+
+def open_trainer(
+    cfg: RunConfig,
+    task: Task,
+    save_path: str | Path,
+    *,
+    resume: bool = False,
+    checkpoint: str = "",
+    seed: int = 0,
+    max_trials: int = 0,
+    save_every: int = 1,
+    background: bool = True,
+    on_error: Callable[[str], None] | None = None,
+    info: Callable[[str], None] = lambda msg: None,
+) -> Trainer:
+    """A Trainer whose learner comes from ``save_path`` (``resume`` and the file exists), from
+    ``checkpoint`` (a new trial log), or fresh with ``seed``."""
+    save_path = npz_path(save_path)
+    keep = 0
+    if resume and save_path.is_file():
+        agent = load(save_path, expect=cfg.learner)
+        keep = agent.trial
+        info(f"resuming {save_path}: trial {agent.trial}, {agent.n_cells} cells")
+    elif checkpoint:
+        agent = load(checkpoint, expect=cfg.learner)
+        info(f"starting from {checkpoint}: trial {agent.trial}, {agent.n_cells} cells")
+    else:
+        if save_path.is_file():
+            info(f"resume is off: this new run overwrites {save_path} and its trial log")
+        agent = cfg.make_agent(seed)
+    log = TrialLog(log_path_for(save_path), keep=keep)
+    saver = Autosaver(save_path, background=background, on_error=on_error, before_write=log.sync)
+    saver.saved_trial = agent.trial if keep else -1
+    return Trainer(
+        agent,
+        task,
+        cfg.max_steps,
+        cfg.merge_every,
+        max_trials=max_trials,
+        log=log,
+        saver=saver,
+        save_every=save_every,
+    )
