@@ -1,0 +1,84 @@
+"""Who runs in the peers comparison, on which tasks, with which trial budgets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdavq_ros.training import run_config
+
+TASKS = {
+    "critical_maze": {"trials": 5000, "quick": 60},
+    "peg": {"file": "peg_in_hole", "trials": 10000, "quick": 60},
+}
+DQN_SHARE = (
+    0.1  # DQN's fraction of the trial budget: ~0.6 ms per transition (see peers_dqn.run_dqn)
+)
+# rough cost of a step (us) per learner kind: only to start the longest runs first
+COST = {"dqn": 650.0, "tiles": 90.0, "grid": 45.0, "tdavq": 5.0}
+
+
+@dataclass
+class Peer:
+    name: str
+    kind: str  # tdavq | grid | tiles | dqn
+    learner: dict[str, Any] = field(default_factory=dict)
+    tiles: dict[str, Any] = field(default_factory=dict)
+    trial_share: float = 1.0  # fraction of the task's trial budget (DQN may need fewer)
+    note: str = ""
+
+    def trials(self, budget: int) -> int:
+        return max(1, int(budget * self.trial_share))
+
+
+def task_config(task: str) -> run_config.RunConfig:
+    """The run configuration of a peers task (its file in config/)."""
+    return run_config.load(TASKS[task].get("file", task))
+
+
+def peers_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
+    """The learners compared on a task (tile sizes in world units: 2 and 5 cells of the grid)."""
+    if not 0.0 < dqn_share <= 1.0:
+        raise ValueError(f"dqn_share must be in (0, 1], got {dqn_share}")
+    cfg = task_config(task)
+    cell = np.asarray(cfg.grid["cell"])
+    g = cfg.task.goal_reward
+    return [
+        Peer("TD-AVQ", "tdavq"),
+        Peer("uniform grid", "grid"),
+        Peer("grid, optimistic", "grid", learner={"q_init": g}, note=f"q_init = goal reward ({g})"),
+        Peer("tiles 2x", "tiles", tiles={"tile": tuple(2 * cell), "n_tilings": 8}),
+        Peer("tiles 5x", "tiles", tiles={"tile": tuple(5 * cell), "n_tilings": 8}),
+        Peer(
+            "DQN",
+            "dqn",
+            trial_share=dqn_share,
+            note="" if dqn_share == 1.0 else f"{dqn_share:.0%} of the trial budget (CPU time)",
+        ),
+    ]
+
+
+def dqn_available() -> str | None:
+    """None when DQN can run, else the reason (for reports and skipped tests)."""
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as e:
+        return f"the baselines extra is not installed ({e.name}): pip install .[baselines]"
+    return None
+
+
+def budget(task: str, quick: bool = False, trials: dict[str, int] | None = None) -> int:
+    """The task's trial budget: ``trials[task]`` if given, else the default (or quick) one."""
+    spec = TASKS[task]
+    n = (trials or {}).get(task) or (spec["quick"] if quick else spec["trials"])
+    if n < 1:
+        raise ValueError(f"trial budget for {task} must be >= 1, got {n}")
+    return int(n)
+
+
+def peer_dir(out: str | Path, task: str, peer: Peer) -> Path:
+    return Path(out) / task / peer.name.replace(" ", "_").replace(",", "")
