@@ -271,7 +271,11 @@ class Planner(PlannerServices, Node):
         u = -1
         ph = self.trainer.phase
         ready = all(k in self.latest for k in self.task.needs)
-        if ready and (ph is Phase.RUNNING or (ph is Phase.WAITING and self.seq > self.need_seq)):
+        # a trial starts only once the last one is on disk (its write is off the control path,
+        # and the robot is still between trials): a kill then loses at most the running trial
+        if ph is Phase.WAITING and (self.seq <= self.need_seq or self.trainer.saver.busy):
+            ready = False
+        if ready and ph in (Phase.RUNNING, Phase.WAITING):
             try:
                 u = self.trainer.observe(self._obs())
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
@@ -299,6 +303,8 @@ class Planner(PlannerServices, Node):
     # -- trial ends and resets -----------------------------------------------------------------
     def _after_trial(self, r: TrialResult) -> None:
         """Called by the trainer when a trial has ended (logged, merged, autosaved)."""
+        if self.closing:  # shutting down: the trainer has logged and saved it
+            return
         a = self.agent
         self.trial_pub.publish(
             ros_io.trial_msg([r.trial, r.steps, r.ret, float(r.success), r.cells, r.epsilon])
@@ -315,8 +321,6 @@ class Planner(PlannerServices, Node):
                 f"{a.n_cells} cells, eps {a.epsilon:.2f}"
                 + (f", merged away {r.merged} cells" if r.merged else "")
             )
-        if self.closing:
-            return
         if self.trainer.phase is Phase.DONE:
             self.trainer.saver.flush()
             self.get_logger().info(f"done after {a.trial} trials; checkpoint {self.save_path}")
@@ -390,6 +394,7 @@ class Planner(PlannerServices, Node):
         """On shutdown: stop the robot, keep every finished trial on disk, close the log."""
         self.closing = True
         tr = self.trainer
+        tr.saver.flush()
         if tr.saver.saved_trial < self.agent.trial or self.pending_saves:
             tr.abort_trial()  # the open trial cannot be saved half-way; finished ones can
             tr.save_now()

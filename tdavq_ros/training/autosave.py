@@ -58,6 +58,11 @@ class Autosaver:
             self._pending = (arrays, learner.trial)
             self._cv.notify()
 
+    @property
+    def busy(self) -> bool:
+        """A snapshot is waiting to be written or being written."""
+        return self._pending is not None or self._busy
+
     def flush(self, timeout: float = 30.0) -> bool:
         """Wait until every snapshot taken so far is written (or failed); False on timeout."""
         if not self.background:

@@ -7,7 +7,8 @@ hands the trainer one complete observation at a time and commands the action it 
     WAITING ...  (or DONE after the trial budget)
 
 - **WAITING**: the next observation starts a trial where the robot is (``task.reset``,
-  ``agent.start_trial``).
+  ``agent.start_trial``), once the last trial's checkpoint is on disk (a background write is
+  waited for: a kill at any moment then loses at most the running trial).
 - **RUNNING**: each observation is one step of Fig. 3 (``task.step``, ``agent.step``); the trial
   ends on the task's terminal rule or at ``max_steps``, then: merge (every ``merge_every``
   trials, or when a merge was requested during the trial), log the result, autosave every
@@ -81,6 +82,8 @@ class Trainer:
                 return -1
             return u
         if self.phase is Phase.WAITING:
+            if self.saver is not None and self.saver.busy:
+                self.saver.flush()  # the last trial is on disk before the next one starts
             u = self.agent.start_trial(self.task.reset(obs))
             self.ret = 0.0
             self.phase = Phase.RUNNING

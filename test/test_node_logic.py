@@ -1,0 +1,177 @@
+"""The planner's ROS-free pieces: what the input gate lets through, how resets are retried, and
+inputs of any magnitude against the task and the learner (no rclpy here)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tdavq_ros.core import TDAVQ, LearnerConfig
+from tdavq_ros.nodes.input_gate import InputGate
+from tdavq_ros.nodes.reset_loop import ResetLoop
+from tdavq_ros.training import run_config
+from tdavq_ros.training.tasks import Task, TaskParams
+
+PEG = TaskParams(
+    kind="peg",
+    unit=0.005,
+    workspace=(0.0, -8.0, 64.0, 30.0),
+    workspace_margin=1.0,
+    max_force=100.0,
+    max_torque=4.0,
+)
+
+
+def gate(**kw) -> InputGate:
+    return InputGate("map", Task(PEG).reject, **kw)
+
+
+def test_gate_rejects_each_kind_and_counts_it():
+    g = gate(stale_after=0.5, max_future=1.0)
+    now = 100.0
+    ok = np.array([0.16, 0.05])
+    cases = [
+        ("pose", "odom", ok, now, "frame"),
+        ("pose", "map", np.array([math.nan, 0.0]), now, "nan"),
+        ("pose", "map", np.array([math.inf, 0.0]), now, "nan"),
+        ("pose", "map", np.array([1e300, 0.0]), now, "workspace"),
+        ("pose", "map", np.array([-0.006, 0.05]), now, "workspace"),  # 1.2 units left of 0
+        ("wrench", "map", np.array([0.0, 150.0, 0.0]), now, "wrench"),
+        ("wrench", "map", np.array([0.0, 0.0, -4.5]), now, "wrench"),
+        ("pose", "map", ok, now - 0.6, "stale"),
+        ("pose", "map", ok, now + 1.5, "future"),
+        ("pose", "map", ok, math.nan, "nan"),
+    ]
+    for name, frame, v, st, reason in cases:
+        assert g.why(name, frame, v, st, now) == reason, (name, v, st)
+        assert g.check(name, frame, v, st, now) is False
+    assert g.check("pose", "map", np.array([-0.004, 0.05]), now, now)  # inside the margin
+    assert g.check("pose", "map", ok, now - 0.1, now) is False  # older than the last accepted
+    assert g.rejected == {
+        "nan": 3, "frame": 1, "stale": 1, "future": 1, "order": 1, "workspace": 2,
+        "wrench": 2, "learner": 0,
+    }  # fmt: skip
+
+
+def test_gate_forgets_a_silent_inputs_clock_and_skips_time_checks_before_a_clock():
+    g = gate(stale_after=0.5, max_future=1.0)
+    assert g.check("pose", "map", np.array([0.1, 0.1]), 50.0, 50.0)
+    assert not g.check("pose", "map", np.array([0.1, 0.1]), 1.0, 50.2)  # a restarted driver
+    g.forget("pose")
+    assert g.check("pose", "map", np.array([0.1, 0.1]), 50.1, 50.2)
+    assert g.check("pose", "map", np.array([0.1, 0.1]), 60.0, 0.0)  # sim time not yet set
+
+
+def test_task_step_never_raises_and_the_learner_refuses_absurd_states():
+    task = Task(PEG)
+    task.reset({"pose": np.array([0.1, 0.1]), "wrench": np.zeros(3)})
+    for v in (1e300, -1e300, 1e308, 5e-324):
+        x, g, done, bumped = task.step({"pose": np.array([v, v]), "wrench": np.array([v] * 3)})
+        assert x.shape == (5,) and math.isfinite(g)
+    cfg = run_config.load("peg_in_hole").learner
+    a = TDAVQ(cfg, seed=0)
+    a.start_trial([0.1, 0.05, 0.0, 0.0, 0.0])
+    q, steps = a.q.copy(), a.total_steps
+    with pytest.raises(ValueError, match="component 0 = 1e\\+300 is out of range"):
+        a.step(0.0, [1e300, 0.05, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="component 3"):
+        a.step(0.0, [0.1, 0.05, 0.0, -1e7, 0.0])  # 2e6 scaled units
+    assert a.total_steps == steps and a.n_cells == 1
+    np.testing.assert_array_equal(a.q, q)
+    a.step(0.0, [0.1, 0.05, 0.0, 0.0, 0.0])  # still learning from good input
+    assert a.total_steps == steps + 1
+
+
+class FakeFuture:
+    def __init__(self) -> None:
+        self._res = None
+        self._done = False
+
+    def done(self) -> bool:
+        return self._done
+
+    def result(self):
+        return self._res
+
+    def answer(self, success: bool, message: str = "") -> None:
+        self._res = type("Resp", (), {"success": success, "message": message})()
+        self._done = True
+
+
+class Clock:
+    t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def loop(mode: str, available: bool = True):
+    clock, calls, cancelled, ready, errors = Clock(), [], [], [], []
+
+    def call():
+        if not available:
+            return None
+        calls.append(FakeFuture())
+        return calls[-1]
+
+    rl = ResetLoop(
+        mode, 1.0, call, cancelled.append, lambda: ready.append(clock.t), errors.append, clock=clock
+    )
+    return rl, clock, calls, cancelled, ready, errors
+
+
+def test_reset_without_an_answer_is_retried_with_backoff_then_recovers():
+    rl, clock, calls, cancelled, ready, errors = loop("service")
+    rl.begin()
+    assert len(calls) == 1 and rl.active
+    retries_at = []
+    for _ in range(3):  # three calls that never answer
+        start = clock.t
+        while len(calls) == len(retries_at) + 1 and clock.t < start + 60:
+            clock.t += 0.01
+            rl.poll()
+        retries_at.append(clock.t)
+    assert len(cancelled) == 3 and rl.attempts == 3 and "no answer in 1 s" in rl.error
+    gaps = np.diff([0.0, *retries_at])
+    # each retry: the 1 s timeout plus a back-off of 0.25, 0.5, 1.0 s (within the 10 ms polls)
+    assert gaps == pytest.approx([1.25, 1.5, 2.0], abs=0.03)
+    assert not ready and len(errors) == 3
+    calls[-1].answer(True)
+    rl.answered(calls[-1])
+    assert ready and not rl.active and rl.attempts == 0 and rl.error == ""
+    rl.answered(calls[0])  # a late answer to a timed-out call changes nothing
+    assert len(ready) == 1
+
+
+def test_reset_failure_answer_and_missing_service_are_failed_attempts():
+    rl, clock, calls, _, ready, _ = loop("service")
+    rl.begin()
+    calls[0].answer(False, "cannot home: arm in collision")
+    rl.answered(calls[0])
+    assert rl.attempts == 1 and "cannot home" in rl.error and not ready
+    rl2, clock2, _, _, ready2, _ = loop("service", available=False)
+    rl2.begin()
+    for _ in range(500):
+        clock2.t += 0.1
+        rl2.poll()
+    assert rl2.attempts >= 5 and "not available" in rl2.error and not ready2
+
+
+def test_operator_and_none_modes():
+    rl, _, calls, _, ready, _ = loop("operator")
+    assert rl.operator_continue() is False  # nobody is waiting yet
+    rl.begin()
+    assert rl.waiting_operator and not calls and not ready
+    assert rl.operator_continue() is True and ready and not rl.waiting_operator
+    rl, _, calls, _, ready, _ = loop("none")
+    rl.begin()
+    assert ready and not calls and not rl.active
+    with pytest.raises(ValueError, match="reset_mode"):
+        ResetLoop("homing", 1.0, lambda: None, print, print)
+
+
+def test_learner_config_refuses_a_bad_state_limit():
+    with pytest.raises(ValueError, match="state_limit"):
+        LearnerConfig(state_limit=0.0)

@@ -1,0 +1,246 @@
+"""The ROS-free Trainer: its state machine, merges, budget, log, autosave and resume (no rclpy)."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdavq_ros.core import TDAVQ, LearnerConfig, load
+from tdavq_ros.core import checkpoint as ck
+from tdavq_ros.training import run_config
+from tdavq_ros.training.autosave import Autosaver
+from tdavq_ros.training.runner import train
+from tdavq_ros.training.tasks import Task, TaskParams
+from tdavq_ros.training.trainer import Phase, Trainer
+from tdavq_ros.training.trial_log import TrialLog, read_metrics
+
+BIN = Path(sys.executable).parent
+BOX = TaskParams(kind="maze", unit=1.0, step=1.0, goal=(8.0, 8.0, 10.0, 10.0))
+
+
+def pose(x: float, y: float) -> dict[str, np.ndarray]:
+    return {"pose": np.array([x, y])}
+
+
+def agent(**kw) -> TDAVQ:
+    cfg = LearnerConfig(**{"dim": 2, "n_actions": 4, "chi": 0.4, "delta": 1.5, **kw})
+    return TDAVQ(cfg, seed=0)
+
+
+def test_phases_step_limit_goal_reset_and_budget():
+    a, task = agent(), Task(BOX)
+    tr = Trainer(a, task, max_steps=3, max_trials=2)
+    assert tr.phase is Phase.WAITING
+    assert 0 <= tr.observe(pose(0.5, 0.5)) < 4 and tr.phase is Phase.RUNNING
+    assert tr.observe(pose(1.5, 0.5)) >= 0
+    assert tr.observe(pose(2.5, 0.5)) >= 0
+    assert tr.observe(pose(3.5, 0.5)) == -1  # third step: the step limit
+    assert tr.phase is Phase.RESETTING and tr.results[-1].end == "limit"
+    assert (tr.results[-1].trial, tr.results[-1].steps, tr.results[-1].success) == (1, 3, False)
+    assert tr.observe(pose(0.5, 0.5)) == -1  # resetting: stop, nothing learnt
+    assert a.total_steps == 3
+    tr.world_reset()
+    tr.observe(pose(7.5, 8.5))
+    assert tr.observe(pose(8.5, 8.5)) == -1  # in the goal region
+    r = tr.results[-1]
+    assert (r.trial, r.steps, r.success, r.end, r.ret) == (2, 1, True, "goal", 1.0)
+    assert tr.phase is Phase.DONE and tr.observe(pose(0.5, 0.5)) == -1
+
+
+def test_the_trainer_is_the_loop_of_fig3():
+    """train() through the Trainer gives exactly what a plain loop over the core gives."""
+    cfg = run_config.load("open_maze").replace(merge_every=7)
+    got, res = train(cfg, seed=4, trials=40)
+    ref = cfg.make_agent(4)
+    world, task = cfg.make_world(), cfg.make_task()
+    steps = []
+    try:
+        for i in range(40):
+            obs, _ = world.reset(seed=4 if i == 0 else None)
+            u = ref.start_trial(task.reset(obs))
+            n = 0
+            while n < cfg.max_steps:
+                x, g, done, bumped = task.step(world.step(u)[0])
+                u = ref.step(g, x, done, bumped)
+                n += 1
+                if done:
+                    break
+            ref.end_trial()
+            if ref.trial % 7 == 0:
+                ref.merge()
+            steps.append(n)
+    finally:
+        world.close()
+    assert [r.steps for r in res] == steps
+    np.testing.assert_array_equal(got.codewords, ref.codewords)
+    np.testing.assert_array_equal(got.q, ref.q)
+    assert any(r.merged for r in res) or got.merges == ref.merges
+
+
+def mergeable() -> TDAVQ:
+    """Two pairs of neighbouring codewords with identical profiles: a merge halves them."""
+    cw = np.array([[0.0, 0.0], [1.0, 0.0], [10.0, 0.0], [11.0, 0.0]])
+    q = np.array([[0.1] * 4, [0.1] * 4, [-0.2] * 4, [-0.2] * 4])
+    return TDAVQ.from_arrays(LearnerConfig(dim=2, n_actions=4, rho=0.01, chi=100.0), cw, q, seed=0)
+
+
+def test_merge_requested_in_a_trial_waits_for_its_end():
+    a = mergeable()
+    tr = Trainer(a, Task(BOX), max_steps=2)
+    tr.observe(pose(0.2, 0.2))
+    got = []
+    assert tr.request_merge(lambda b, c: got.append((b, c))) is False
+    assert got == [] and a.n_cells == 4
+    tr.observe(pose(0.2, 1.2))
+    tr.observe(pose(0.2, 2.2))  # the step limit ends the trial: the merge happens now
+    assert got == [(4, 2)] and a.n_cells == 2 and tr.results[-1].merged == 2
+    assert tr.request_merge(lambda b, c: got.append((b, c))) is True  # between trials: now
+    assert got[-1] == (2, 2)
+
+
+def test_merge_schedule_every_n_trials():
+    a = mergeable()
+    tr = Trainer(a, Task(BOX), max_steps=1, merge_every=2)
+    for k in range(1, 5):
+        tr.observe(pose(5.0, 5.0))
+        tr.observe(pose(5.0, 6.0))
+        tr.world_reset()
+        assert a.n_cells == (4 if k < 2 else 2), k
+    assert [r.merged for r in tr.results] == [0, 2, 0, 0]
+
+
+def test_abort_ends_the_trial_without_learning():
+    a, task = agent(), Task(BOX)
+    tr = Trainer(a, task, max_steps=100)
+    tr.observe(pose(0.5, 0.5))
+    tr.observe(pose(0.5, 0.5))  # a bump: self_td changes Q
+    q = a.q.copy()
+    assert tr.abort_trial() is True
+    np.testing.assert_array_equal(a.q, q)
+    r = tr.results[-1]
+    assert (r.end, r.success, r.trial, a.trial) == ("aborted", False, 1, 1)
+    assert tr.phase is Phase.RESETTING and tr.abort_trial() is False
+
+
+@pytest.mark.parametrize("task, stop", [("open_maze", 13), ("open_maze", 1), ("peg_in_hole", 9)])
+def test_resume_at_a_trial_boundary_ends_bit_identical(tmp_path, task, stop):
+    """Stopped after ``stop`` trials and resumed from its checkpoint, a run ends exactly as one
+    that never stopped: learner, RNGs (learner's and world's), merges and the trial log."""
+    cfg = run_config.load(task).replace(merge_every=5)
+    n = 20
+    whole, _ = train(cfg, seed=2, trials=n, out=tmp_path / "whole", save_every=1)
+    part = tmp_path / "part"
+    train(cfg, seed=2, trials=stop, out=part, save_every=1)
+    resumed, _ = train(cfg, seed=2, trials=n - stop, out=part, resume=part / "checkpoint.npz")
+    np.testing.assert_array_equal(resumed.codewords, whole.codewords)
+    np.testing.assert_array_equal(resumed.q, whole.q)
+    np.testing.assert_array_equal(resumed.eligibility, whole.eligibility)
+    assert resumed.rng.bit_generator.state == whole.rng.bit_generator.state
+    assert (resumed.trial, resumed.total_steps, resumed.merges) == (
+        n,
+        whole.total_steps,
+        whole.merges,
+    )
+    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
+
+
+def test_log_is_cut_back_to_the_checkpoint_and_a_torn_line_dropped(tmp_path):
+    p = tmp_path / "log.csv"
+    log = TrialLog(p)
+    from tdavq_ros.training.trial_log import TrialResult
+
+    for k in range(1, 6):
+        log.append(TrialResult(k, 10 * k, 0.0, False, 3, 0.5, 0, "limit"))
+    log.close()
+    with open(p, "a") as f:
+        f.write("6,60,0.0")  # killed mid-write
+    log = TrialLog(p, keep=3)
+    log.close()
+    m = read_metrics(p)
+    assert m["trial"].tolist() == [1, 2, 3] and m["steps"].tolist() == [10, 20, 30]
+    assert list(m["end"]) == ["limit"] * 3
+
+
+def test_a_save_that_fails_halfway_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
+    a = mergeable()
+    path = tmp_path / "ck.npz"
+    saver = Autosaver(path)
+    saver.save(a)
+    before = path.read_bytes()
+    a.merge()
+
+    def torn(f, **arrays):  # writes part of a file, then the disk is full
+        f.write(b"PK\x03\x04 half a zip")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(ck.np, "savez", torn)
+    errors = []
+    saver.on_error = errors.append
+    saver.save(a)
+    assert saver.failures == 1 and "No space left" in saver.last_error and errors
+    assert path.read_bytes() == before and load(path).n_cells == 4
+    assert not list(tmp_path.glob(".*.tmp"))  # the temporary file is gone
+    monkeypatch.undo()
+    saver.save(a)  # the next save works again and clears the error
+    assert saver.last_error == "" and load(path).n_cells == 2
+
+
+def test_an_unwritable_checkpoint_never_stops_training(tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where a folder should be")
+    cfg = run_config.load("open_maze")
+    a = cfg.make_agent(0)
+    saver = Autosaver(blocker / "ck.npz", background=True)
+    tr = Trainer(a, cfg.make_task(), max_steps=5, saver=saver, save_every=1)
+    world = cfg.make_world()
+    try:
+        for _ in range(3):
+            obs, _ = world.reset(seed=0)
+            tr.world_reset()
+            u = tr.observe(obs)
+            while tr.phase is Phase.RUNNING:
+                u = tr.observe(world.step(u)[0])
+    finally:
+        world.close()
+    saver.flush()
+    # the writer coalesces snapshots taken faster than it writes: at least one failed write
+    assert a.trial == 3 and saver.failures >= 1 and saver.saved_trial == -1
+    assert "not_a_folder" in saver.last_error or "Not a directory" in saver.last_error
+    tr.close()
+
+
+def test_train_killed_with_sigkill_resumes_losing_at_most_the_running_trial(tmp_path):
+    """`tdavq train` killed at a random moment; `--resume` continues the trial numbers."""
+    out = tmp_path / "run"
+    cmd = [str(BIN / "tdavq"), "train", "critical_maze", "--trials", "400", "--out", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    metrics = out / "metrics.csv"
+    end = time.monotonic() + 60
+    while time.monotonic() < end and (
+        not metrics.exists() or len(read_metrics(metrics)["trial"]) < 30
+    ):
+        time.sleep(0.05)
+    p.kill()  # SIGKILL
+    p.wait(10)
+    logged = read_metrics(metrics)["trial"].tolist()
+    saved = load(out / "checkpoint.npz").trial
+    assert len(logged) >= 30 and logged == list(range(1, len(logged) + 1))
+    assert saved >= logged[-1] - 1  # the last finished trial may still be in its write
+    r = subprocess.run(
+        [*cmd, "--resume", str(out / "checkpoint.npz"), "--trials", str(saved + 5)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    after = read_metrics(metrics)["trial"].tolist()
+    assert after == list(range(1, saved + 6))  # contiguous, no trial twice
+    assert load(out / "checkpoint.npz").trial == saved + 5
+    with open(metrics, newline="") as f:
+        assert next(csv.reader(f))[-1] == "end"
