@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rostest_util import new_domain, probe_node, spin_for, spin_until, start
+from standin import StandInDriver, box_task
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -28,85 +28,10 @@ def _diag_value(arr: DiagnosticArray, status: str, key: str) -> str | None:
     return None
 
 
-class StandInDriver:
-    """A robot driver written here with plain rclpy (no PyBullet): a point robot in an empty
-    10 x 10 m box that moves 0.5 m per command in the commanded direction, and a reset service
-    under the planner's configured name. It speaks only the topic contract."""
-
-    def __init__(self, node, goal=(4.0, 4.0), wrench: bool = False, nan_every: int = 0):
-        self.node, self.goal, self.nan_every = node, goal, nan_every
-        self.pos = [0.25, 0.25]
-        self.cmds: list[tuple[float, float, float]] = []  # (stamp, vx, vy)
-        self.pose_pub = node.create_publisher(PoseStamped, "pose", ros_io.SENSOR_QOS)
-        self.wrench_pub = (
-            node.create_publisher(WrenchStamped, "wrench", ros_io.SENSOR_QOS) if wrench else None
-        )
-        node.create_subscription(TwistStamped, "cmd_vel", self.on_cmd, ros_io.COMMAND_QOS)
-        node.create_service(Trigger, "/driver/home", self.on_reset)
-        self.resets = 0
-        self.sent = 0
-        self.timer = node.create_timer(0.01, self.publish)
-
-    def on_cmd(self, msg):
-        vx, vy = msg.twist.linear.x, msg.twist.linear.y
-        self.cmds.append((ros_io.stamp_to_s(msg.header.stamp), vx, vy))
-        n = math.hypot(vx, vy)
-        if n > 0:
-            self.pos = [
-                min(max(self.pos[0] + 0.5 * vx / n, 0.25), 9.75),
-                min(max(self.pos[1] + 0.5 * vy / n, 0.25), 9.75),
-            ]
-
-    def on_reset(self, req, resp):
-        self.pos = [0.25, 0.25]
-        self.resets += 1
-        resp.success = True
-        return resp
-
-    def publish(self):
-        self.sent += 1
-        m = PoseStamped()
-        m.header.stamp = self.node.get_clock().now().to_msg()
-        m.header.frame_id = "map"
-        m.pose.position.x, m.pose.position.y = self.pos
-        if self.nan_every and self.sent % self.nan_every == 0:
-            m.pose.position.x = float("nan")
-        self.pose_pub.publish(m)
-        if self.wrench_pub:
-            w = WrenchStamped()
-            w.header = m.header
-            self.wrench_pub.publish(w)
-
-
-BOX_TASK = """
-tdavq_planner:
-  ros__parameters:
-    control_rate: {rate}
-    reset_service: /driver/home
-    input_timeout: 0.3
-    task:
-      kind: maze
-      unit: 0.5
-      step: 1.0
-      goal: [16.0, 16.0, 20.0, 20.0]
-    learner:
-      chi: 0.4
-      delta: 1.5
-      epsilon_start: 0.2
-      epsilon_end: 0.2
-    run:
-      trials: 1000
-      max_steps: 60
-      merge_every: 0
-"""
-
-
 @pytest.fixture
 def box_file(tmp_path):
     def make(rate=50.0):
-        p = tmp_path / "box.yaml"
-        p.write_text(BOX_TASK.format(rate=rate))
-        return p
+        return box_task(tmp_path / "box.yaml", rate=rate)
 
     return make
 

@@ -46,8 +46,9 @@ STEADY = rclpy.clock.ClockType.STEADY_TIME
 class Planner(PlannerServices, Node):
     """TD-AVQ planner: pose/range/wrench in, cmd_vel out; merge/save/continue services."""
 
-    def __init__(self) -> None:
-        super().__init__("tdavq_planner")
+    def __init__(self, **node_kwargs: Any) -> None:
+        """``node_kwargs`` go to ``rclpy.node.Node`` (a context, parameter overrides, ...)."""
+        super().__init__("tdavq_planner", **node_kwargs)
         self.cfg, self.p = declare_and_validate(self)
         self.task = self.cfg.make_task()
         self.period = 1.0 / self.p["control_rate"]

@@ -60,7 +60,10 @@ def open_trainer(
         if save_path.is_file():
             info(f"resume is off: this new run overwrites {save_path} and its trial log")
         agent = cfg.make_agent(seed)
-    log = TrialLog(log_path_for(save_path), keep=keep)
+    try:
+        log = TrialLog(log_path_for(save_path), keep=keep)
+    except OSError as e:  # before any robot time is spent: refuse to start, naming the path
+        raise ValueError(f"save_path {save_path}: cannot write the trial log beside it: {e}") from e
     saver = Autosaver(save_path, background=background, on_error=on_error, before_write=log.sync)
     saver.saved_trial = agent.trial if keep else -1
     return Trainer(
