@@ -130,16 +130,24 @@ def diagnostics(node: Any) -> DiagnosticArray:
         failed_attempts=rs.attempts,
         waiting_operator=rs.waiting_operator,
     )
-    sv = tr.saver
+    sv, lg = tr.saver, tr.log
+    if sv.last_error:
+        level, msg = ERROR, f"not written: {sv.last_error}"
+    elif lg.last_error:
+        level, msg = ERROR, f"trial log not written: {lg.last_error}"
+    else:
+        level, msg = OK, f"trial {sv.saved_trial}"
     ck = status(
         "checkpoint",
-        ERROR if sv.last_error else OK,
-        f"not written: {sv.last_error}" if sv.last_error else f"trial {sv.saved_trial}",
+        level,
+        msg,
         path=node.save_path,
         saved_trial=sv.saved_trial,
         failures=sv.failures,
         last_write_ms=f"{sv.last_write_s * 1e3:.2f}",
         last_error=sv.last_error,
+        log_rows=lg.rows,
+        log_failures=lg.failures,
     )
     recent_fault = time.monotonic() - node.last_fault_wall < FAULT_HOLD_S
     faults = status(

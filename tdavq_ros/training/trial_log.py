@@ -58,18 +58,32 @@ class TrialLog:
             w.writerows(rows)
         os.replace(tmp, self.path)
         self.rows = len(rows)
+        self.failures = 0  # rows that could not be written (disk full ...): counted, not raised
+        self.last_error = ""
         self._f = open(self.path, "a", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=FIELDS)
 
     def append(self, r: TrialResult) -> None:
-        self._w.writerow(r.row())
-        self._f.flush()
+        """Write and flush a row; a failing disk is counted (``failures``), never raised: the
+        learner must go on, and the checkpoint's ``log_rows`` says how far the log got."""
+        try:
+            self._w.writerow(r.row())
+            self._f.flush()
+        except OSError as e:
+            self.failures += 1
+            self.last_error = f"{type(e).__name__}: {e}"
+            return
+        self.last_error = ""
         self.rows += 1
 
     def sync(self) -> None:
         """Push the rows to the disk (fsync): survives a power cut, not only a crash."""
         if not self._f.closed:
-            os.fsync(self._f.fileno())
+            try:
+                os.fsync(self._f.fileno())
+            except OSError as e:
+                self.failures += 1
+                self.last_error = f"{type(e).__name__}: {e}"
 
     def close(self) -> None:
         if not self._f.closed:

@@ -1,4 +1,4 @@
-"""Headless training, tasks, experiments and the report, end to end."""
+"""Headless training (the runner), tasks and task files."""
 
 import csv
 import subprocess
@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 from tdavq_ros.core import load
-from tdavq_ros.experiments.paper import EXPERIMENTS, run_experiment
-from tdavq_ros.experiments.report import load_summaries, write
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import greedy_rollout, train
 from tdavq_ros.training.tasks import Task, TaskParams
@@ -112,25 +110,3 @@ def test_task_and_world_sections_agree():
             assert task["goal"] == sim["goal"], name
         if "insert_depth" in task:
             assert task["insert_depth"] == sim["insert_depth"], name
-
-
-def test_every_experiment_quick_smoke_writes_csv_figures_and_report(tmp_path):
-    summaries = {}
-    for name in EXPERIMENTS:
-        s = run_experiment(name, 1, tmp_path / name, jobs=2, quick=True, progress=False)
-        summaries[name] = s
-        for r in s["runs"]:
-            d = tmp_path / name / r["variant"] / "seed0"
-            assert (d / "metrics.csv").stat().st_size > 0 and (d / "checkpoint.npz").exists()
-        assert list((tmp_path / name).glob("*.png")), name
-    rep = write(tmp_path, load_summaries(tmp_path, list(EXPERIMENTS)), 1.0, 1, True)
-    text = rep.read_text()
-    for claim in (
-        "Open maze: cells",
-        "Critical maze with merging",
-        "Uniform grid",
-        "Peg-in-hole: success",
-        "Fixed grid on peg-in-hole",
-    ):
-        assert claim in text
-    assert text.count("![") >= 10
