@@ -29,6 +29,8 @@ setup(
             "ros-jazzy-visualization-msgs",
             "ros-jazzy-diagnostic-msgs",
             "ros-jazzy-rosgraph-msgs",
+            "ros-jazzy-nav-msgs",
+            "ros-jazzy-lifecycle-msgs",
         ],
         # the DQN peer (tdavq experiment peers); torch 2.13.0 is the CPU build on this machine
         "baselines": ["torch==2.13.0", "stable-baselines3"],

@@ -22,8 +22,9 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
@@ -32,24 +33,93 @@ from visualization_msgs.msg import MarkerArray
 
 from tdavq_ros.nodes import ros_io
 from tdavq_ros.nodes.input_gate import InputGate
-from tdavq_ros.nodes.planner_outputs import codebook_markers, diagnostics
-from tdavq_ros.nodes.planner_params import declare_and_validate
+from tdavq_ros.nodes.planner_params import declare, validate
 from tdavq_ros.nodes.planner_services import PlannerServices
-from tdavq_ros.nodes.reset_loop import ResetLoop
+from tdavq_ros.nodes.planner_trials import PlannerTrials
 from tdavq_ros.training.session import npz_path, open_trainer
 from tdavq_ros.training.trainer import Phase, Trainer
-from tdavq_ros.training.trial_log import TrialResult
 
 STEADY = rclpy.clock.ClockType.STEADY_TIME
+OK_, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
-class Planner(PlannerServices, Node):
-    """TD-AVQ planner: pose/range/wrench in, cmd_vel out; merge/save/continue services."""
+class Planner(PlannerTrials, PlannerServices, LifecycleNode):
+    """TD-AVQ planner, a managed (lifecycle) node: pose/range/wrench in, cmd_vel out;
+    merge/save/continue services. Unconfigured: parameters only. Configure: validate them,
+    build the task and the trainer (or resume), make the endpoints. Active: commands and
+    learning. Inactive: zero velocity, learning paused (the open trial aborted), everything
+    kept. Cleanup / shutdown: a final checkpoint. ``autostart`` (default) configures and
+    activates at once, so ``ros2 run tdavq_ros planner`` just works."""
 
     def __init__(self, **node_kwargs: Any) -> None:
         """``node_kwargs`` go to ``rclpy.node.Node`` (a context, parameter overrides, ...)."""
         super().__init__("tdavq_planner", **node_kwargs)
-        self.cfg, self.p = declare_and_validate(self)
+        self.task_path = declare(self)  # an unreadable task file: ValueError, exit 2
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.trainer: Trainer | None = None
+        self.cfg = None
+        self.active = False
+        self.configure_error = ""
+        self.entities: list[Any] = []
+        if self.get_parameter("autostart").value:
+            if self.trigger_configure() != OK_:
+                raise ValueError(self.configure_error)  # for `ros2 run`: the message, exit 2
+            self.trigger_activate()
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self._configure()
+        except (ValueError, OSError) as e:  # bad parameters, checkpoint, task file, save_path
+            self.configure_error = str(e)
+            self.get_logger().error(f"configure failed: {e}")
+            self._destroy_endpoints()
+            if self.trainer is not None:
+                self.trainer.close()
+                self.trainer = None
+            return FAIL
+        return OK_
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = True
+        self.heard.clear()  # inputs must be heard anew before anything moves
+        super().on_activate(state)
+        if self.trainer.phase is Phase.RESETTING and not self.resets.active:
+            self._begin_reset()  # a trial aborted while inactive: reset now that we may move
+        self.get_logger().info(f"active at trial {self.agent.trial}")
+        return OK_
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._publish(-1, self._now())  # the last command: stop
+        self.active = False
+        if self.trainer.abort_trial():
+            self.get_logger().info(f"deactivated: trial {self.agent.trial} aborted, paused")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.finish()
+        self._destroy_endpoints()
+        self.trainer = None
+        return OK_
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.active:
+            self._publish(-1, self._now())
+            self.active = False
+        if self.trainer is not None:
+            self.finish()
+            self._destroy_endpoints()
+            self.trainer = None
+        return OK_
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        if self.trainer is not None:
+            self.finish()
+        return OK_
+
+    def _configure(self) -> None:
+        self.cfg, self.p = validate(self, self.task_path)
         self.task = self.cfg.make_task()
         self.period = 1.0 / self.p["control_rate"]
         self.speed = self.p["speed"] or self.cfg.task.step * self.cfg.task.unit / self.period
@@ -82,7 +152,7 @@ class Planner(PlannerServices, Node):
             f"task {self.cfg.task.kind} ({self.cfg.path}), {self.agent.kind} learner with "
             f"{self.agent.n_cells} cells at trial {self.agent.trial}, "
             f"{self.p['control_rate']} Hz, speed {self.speed:.3g} m/s, inputs "
-            f"{', '.join(self.task.needs)}, reset_mode {self.p['reset_mode']}; waiting for input"
+            f"{', '.join(self.task.needs)}, reset_mode {self.p['reset_mode']}"
         )
 
     # -- set-up --------------------------------------------------------------------------------
@@ -106,7 +176,8 @@ class Planner(PlannerServices, Node):
 
     def _make_endpoints(self) -> None:
         log = self.get_logger()
-        self.cmd_pub = self.create_publisher(
+        keep = self.entities.append
+        self.cmd_pub = self.create_lifecycle_publisher(
             TwistStamped if self.p["stamped"] else Twist,
             "cmd_vel",
             ros_io.COMMAND_QOS,
@@ -115,19 +186,23 @@ class Planner(PlannerServices, Node):
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         self.last_tick = -1.0
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
+        keep(self.cmd_pub)
+        odom = self.p["pose_type"] == "odometry"
         subs = {
-            "pose": (PoseStamped, ros_io.pose_xy),
+            "pose": (Odometry, ros_io.odometry_xy) if odom else (PoseStamped, ros_io.pose_xy),
             "wrench": (WrenchStamped, ros_io.wrench_planar),
             "range": (LaserScan, ros_io.scan_ranges),
         }
         for name in self.task.needs:
             mtype, conv = subs[name]
-            self.create_subscription(
-                mtype,
-                name,
-                self._on_input(name, conv),
-                qos,
-                event_callbacks=ros_io.warn_only_sub(log, name),
+            keep(
+                self.create_subscription(
+                    mtype,
+                    name,
+                    self._on_input(name, conv),
+                    qos,
+                    event_callbacks=ros_io.warn_only_sub(log, name),
+                )
             )
         quiet = ros_io.quiet_pub
         self.codebook_pub = self.create_publisher(
@@ -140,33 +215,36 @@ class Planner(PlannerServices, Node):
             Float64MultiArray, "~/snapshot", ros_io.LATCHED_QOS, event_callbacks=quiet()
         )
         self.diag_pub = self.create_publisher(
-            DiagnosticArray,
-            "/diagnostics",
-            10,
-            event_callbacks=quiet(),
+            DiagnosticArray, "/diagnostics", 10, event_callbacks=quiet()
         )
         # own callback groups: a merge or save during a trial awaits the trial's end, and the
         # control loop (default group) must keep running meanwhile
-        self.create_service(
-            Trigger, "~/merge", self._on_merge, callback_group=MutuallyExclusiveCallbackGroup()
-        )
-        self.create_service(
-            Trigger, "~/save", self._on_save, callback_group=MutuallyExclusiveCallbackGroup()
-        )
-        self.create_service(Trigger, "~/continue", self._on_continue)
+        group = MutuallyExclusiveCallbackGroup
         self.reset_client = self.create_client(Trigger, self.p["reset_service"])
         self.resets = self._make_reset_loop()
         steady = rclpy.clock.Clock(clock_type=STEADY)
-        if self.lockstep:
-            # one tick per observation of a new clock period (see _on_input); a wall-clock
-            # watchdog stops the robot if the sim goes silent
-            self.create_timer(
-                min(self.p["input_timeout"] / 2, 0.5), self._guarded(self._watchdog), clock=steady
-            )
-        else:
-            self.create_timer(self.period, self._guarded(self._tick))
-        self.create_timer(0.05, self._guarded(self.resets.poll), clock=steady)
-        self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady)
+        timeout = min(self.p["input_timeout"] / 2, 0.5)
+        self.entities += [
+            self.codebook_pub,
+            self.trial_pub,
+            self.snapshot_pub,
+            self.diag_pub,
+            self.create_service(Trigger, "~/merge", self._on_merge, callback_group=group()),
+            self.create_service(Trigger, "~/save", self._on_save, callback_group=group()),
+            self.create_service(Trigger, "~/continue", self._on_continue),
+            self.reset_client,
+            # lock-step: one tick per observation of a new clock period (see _on_input), and a
+            # wall-clock watchdog stops the robot if the sim goes silent
+            self.create_timer(timeout, self._guarded(self._watchdog), clock=steady)
+            if self.lockstep
+            else self.create_timer(self.period, self._guarded(self._tick)),
+            self.create_timer(0.05, self._guarded(self._poll_reset), clock=steady),
+            self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady),
+        ]
+
+    def _destroy_endpoints(self) -> None:
+        ros_io.destroy_entities(self, self.entities)
+        self.entities = []
 
     # -- faults ----------------------------------------------------------------------------------
     def _guarded(self, fn: Any) -> Any:
@@ -216,7 +294,7 @@ class Planner(PlannerServices, Node):
             stamps = gate.stamp
             if all(k in self.latest for k in needs) and all(stamps.get(k) == st for k in needs):
                 self.seq += 1
-                if self.lockstep and st > self.last_tick:
+                if self.lockstep and st > self.last_tick and self.active:
                     # lock-step: the sim advanced the clock by one control period and this is
                     # that period's complete observation, so this is the control tick
                     self.last_tick = st
@@ -239,6 +317,8 @@ class Planner(PlannerServices, Node):
 
     def _tick(self) -> None:
         """Real-time control tick (a timer at control_rate on the node's clock)."""
+        if not self.active:
+            return
         self._count_tick()
         if self._check_silence():
             return
@@ -246,7 +326,12 @@ class Planner(PlannerServices, Node):
 
     def _watchdog(self) -> None:
         """Lock-step: ticks come with the observations; stop if they stop coming."""
-        self._check_silence()
+        if self.active:
+            self._check_silence()
+
+    def _poll_reset(self) -> None:
+        if self.active:  # a reset (homing) moves the robot: only while active
+            self.resets.poll()
 
     def _check_silence(self) -> bool:
         """True (and the robot stopped, the running trial aborted) while an input is silent."""
@@ -288,7 +373,10 @@ class Planner(PlannerServices, Node):
         vx = vy = 0.0
         if u >= 0:
             dx, dy = self.task.command(u)
-            vx, vy = dx * self.speed, dy * self.speed
+            speed = self.speed
+            if self.p["max_speed"] > 0.0 and speed > self.p["max_speed"]:
+                speed = self.p["max_speed"]
+            vx, vy = dx * speed, dy * speed
         if self.p["stamped"]:
             msg = TwistStamped()
             msg.header.stamp = ros_io.s_to_stamp(now)
@@ -301,100 +389,13 @@ class Planner(PlannerServices, Node):
         if u >= 0 and self.last_obs_wall:
             self.latencies.append(time.perf_counter() - self.last_obs_wall)
 
-    # -- trial ends and resets -----------------------------------------------------------------
-    def _after_trial(self, r: TrialResult) -> None:
-        """Called by the trainer when a trial has ended (logged, merged, autosaved)."""
-        if self.closing:  # shutting down: the trainer has logged and saved it
-            return
-        a = self.agent
-        self.trial_pub.publish(
-            ros_io.trial_msg([r.trial, r.steps, r.ret, float(r.success), r.cells, r.epsilon])
-        )
-        if self.pending_saves:
-            self._save_and_answer()
-        if a.trial % self.p["snapshot_every"] == 0:
-            self._publish_codebook()
-        if a.trial % 100 == 0 or r.merged or r.end == "aborted":
-            recent = self.trainer.results[-100:]
-            ok = sum(x.success for x in recent) / len(recent)
-            self.get_logger().info(
-                f"trial {a.trial} ({r.end}): success over last {len(recent)} {ok:.0%}, "
-                f"{a.n_cells} cells, eps {a.epsilon:.2f}"
-                + (f", merged away {r.merged} cells" if r.merged else "")
-            )
-        if self.trainer.phase is Phase.DONE:
-            self.trainer.saver.flush()
-            self.get_logger().info(f"done after {a.trial} trials; checkpoint {self.save_path}")
-            self._publish_codebook()
-            if self.p["exit_when_done"]:
-                raise SystemExit(0)
-            return
-        self._begin_reset()
-
-    def _make_reset_loop(self) -> ResetLoop:
-        log = self.get_logger()
-        client = self.reset_client
-
-        def call() -> Future | None:
-            if not client.service_is_ready():
-                return None
-            fut = client.call_async(Trigger.Request())
-            fut.add_done_callback(self._guarded(self._on_reset_answer))
-            return fut
-
-        return ResetLoop(
-            self.p["reset_mode"],
-            self.p["reset_timeout"],
-            call,
-            client.remove_pending_request,
-            self._world_reset,
-            log_error=lambda m: log.error(m + " (robot stopped)", throttle_duration_sec=5.0),
-            log_info=log.info,
-            name=f"reset service {self.p['reset_service']}",
-        )
-
-    def _on_reset_answer(self, fut: Future) -> None:
-        self.resets.answered(fut)
-
-    def _begin_reset(self) -> None:
-        self.resets.begin()
-        if self.resets.waiting_operator:
-            self.get_logger().info(
-                f"trial {self.agent.trial} ended: waiting for a person to put the robot back and "
-                f"call {self.get_fully_qualified_name()}/continue"
-            )
-
-    def _world_reset(self) -> None:
-        self.need_seq = self.seq  # start on an observation newer than this moment
-        self.trainer.world_reset()
-
-    # -- outputs for people and bags -------------------------------------------------------------
-    def _publish_codebook(self) -> None:
-        a = self.agent
-        cw, q = a.codewords, a.q
-        self.snapshot_pub.publish(ros_io.snapshot_msg(cw, q, a.config.scale))
-        size = 0.3 * self.cfg.task.step * self.cfg.task.unit
-        self.codebook_pub.publish(
-            codebook_markers(
-                cw,
-                q,
-                self.task.directions,
-                self.p["frame_id"],
-                self.get_clock().now().to_msg(),
-                size,
-            )
-        )
-
-    def _diagnostics(self) -> None:
-        arr = diagnostics(self)
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(arr)
-
     # -- the end ---------------------------------------------------------------------------------
     def finish(self) -> None:
         """On shutdown: stop the robot, keep every finished trial on disk, close the log."""
-        self.closing = True
         tr = self.trainer
+        if tr is None or self.closing:
+            return
+        self.closing = True
         tr.saver.flush()
         if tr.saver.saved_trial < self.agent.trial or self.pending_saves:
             tr.abort_trial()  # the open trial cannot be saved half-way; finished ones can
@@ -405,7 +406,7 @@ class Planner(PlannerServices, Node):
 def main(args: list[str] | None = None) -> int:
     def stop(node: Planner) -> None:
         try:
-            if node.context.ok():  # after Ctrl-C the context is gone; drivers time out anyway
+            if node.active and node.context.ok():  # after Ctrl-C the context is gone
                 node._publish(-1, node._now())  # leave it stopped
         finally:
             node.finish()

@@ -32,7 +32,26 @@ NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
     ),
     "control_rate": (10.0, "control loop rate (Hz): one learner step per tick", 0.1, 10000.0),
     "speed": (0.0, "commanded speed (m/s); 0 = one task step per control period", 0.0, 100.0),
+    "max_speed": (
+        0.0,
+        "m/s: every command is clamped to this speed (0 = no clamp; set it on a robot)",
+        0.0,
+        100.0,
+    ),
     "stamped": (True, "publish geometry_msgs/TwistStamped (false: plain Twist)", None, None),
+    "pose_type": (
+        "pose",
+        "pose: geometry_msgs/PoseStamped on `pose`; odometry: nav_msgs/Odometry on `pose` "
+        "(remap it to your base's odom topic)",
+        None,
+        None,
+    ),
+    "autostart": (
+        True,
+        "configure and activate at start (false: wait for a lifecycle manager)",
+        None,
+        None,
+    ),
     "frame_id": ("map", "frame the pose/wrench must be in (others are rejected)", None, None),
     "input_timeout": (
         1.0,
@@ -130,25 +149,61 @@ def _choice_doc(key: str) -> str:
     return ""
 
 
-def declare_and_validate(node: Any) -> tuple[RunConfig, dict[str, Any]]:
-    """Declare every parameter on ``node``; the run configuration and the node's own values.
+#: What may change while the node runs: applied at once through the set-parameters callback
+#: (or refused with the reason). Everything else is read-only: a set is refused by ROS itself.
+DYNAMIC = {
+    "learner.epsilon_start",
+    "learner.epsilon_end",
+    "learner.epsilon_decay_trials",
+    "learner.epsilon_schedule",
+    "learner.rho",
+    "run.merge_every",
+    "speed",
+    "max_speed",
+    "max_trials",
+    "input_timeout",
+    "reset_timeout",
+    "stale_after",
+    "max_future",
+    "snapshot_every",
+    "save_every",
+}
 
-    Raises ValueError naming the first bad or unknown parameter."""
-    p: dict[str, Any] = {}
-    _, doc, _, _ = NODE_PARAMS["task_file"]
-    p["task_file"] = node.declare_parameter(
-        "task_file", "", ros_io.descriptor("task_file", doc, "")
-    ).value
-    path = Path(p["task_file"]) if p["task_file"] else config_dir() / "open_maze.yaml"
+#: Ranges of the task file's numbers (lo, hi), for their descriptors; the full checks (open
+#: intervals, consistency) are LearnerConfig's and TaskParams'.
+BIG = 1e12
+FILE_RANGES: dict[str, tuple[float, float]] = {
+    "learner.chi": (-BIG, BIG),
+    "learner.delta": (0.0, BIG),
+    "learner.rho": (0.0, BIG),
+    "learner.alpha": (0.0, 1.0),
+    "learner.gamma": (0.0, 1.0),
+    "learner.lam": (0.0, 1.0),
+    "learner.q_init": (-BIG, BIG),
+    "learner.epsilon_start": (0.0, 1.0),
+    "learner.epsilon_end": (0.0, 1.0),
+    "learner.epsilon_decay_trials": (1, 10**9),
+    "learner.state_limit": (0.0, BIG),
+    "task.unit": (0.0, BIG),
+    "task.step": (0.0, BIG),
+    "task.insert_depth": (0.0, BIG),
+    "task.goal_reward": (-BIG, BIG),
+    "task.bump_penalty": (-BIG, BIG),
+    "task.step_reward": (-BIG, BIG),
+    "task.force_scale": (0.0, BIG),
+    "task.torque_scale": (0.0, BIG),
+    "task.workspace_margin": (0.0, BIG),
+    "task.max_force": (0.0, BIG),
+    "task.max_torque": (0.0, BIG),
+    "run.trials": (0, 10**9),
+    "run.max_steps": (1, 10**9),
+    "run.merge_every": (0, 10**9),
+}
+
+
+def file_keys(path: Path) -> dict[str, Any]:
+    """Every task-file parameter with the file's value or the code's default."""
     defaults = read_params(path, "tdavq_planner")
-    for name, (default, doc, lo, hi) in NODE_PARAMS.items():
-        if name != "task_file":
-            default = defaults.get(name, default)  # the task file may set node defaults
-            p[name] = node.declare_parameter(
-                name, default, ros_io.descriptor(name, doc, default, lo, hi)
-            ).value
-    values: dict[str, Any] = {}
-    # every learner/task option is a parameter, with the file's value or the code default
     full = {
         f"learner.{k}": v
         for k, v in LearnerConfig().to_dict().items()
@@ -166,19 +221,43 @@ def declare_and_validate(node: Any) -> tuple[RunConfig, dict[str, Any]]:
     for key, default in full.items():
         if isinstance(default, tuple):  # ROS parameters hold lists, not tuples
             full[key] = [float(x) for x in default]
-    for key, default in full.items():
+    return full
+
+
+def declare(node: Any) -> Path:
+    """Declare every parameter on ``node`` (descriptions, ranges, read-only for what cannot
+    change in a run); returns the task file. Raises ValueError for an unreadable task file."""
+    _, doc, _, _ = NODE_PARAMS["task_file"]
+    name = node.declare_parameter(
+        "task_file", "", ros_io.descriptor("task_file", doc, "", read_only=True)
+    ).value
+    path = Path(name) if name else config_dir() / "open_maze.yaml"
+    defaults = read_params(path, "tdavq_planner")
+    for key, (default, doc, lo, hi) in NODE_PARAMS.items():
+        if key != "task_file":
+            default = defaults.get(key, default)  # the task file may set node defaults
+            node.declare_parameter(
+                key, default, ros_io.descriptor(key, doc, default, lo, hi, key not in DYNAMIC)
+            )
+    for key, default in file_keys(path).items():
         doc = FILE_DOCS.get(key) or _choice_doc(key) or f"{key} (see README)"
+        lo, hi = FILE_RANGES.get(key, (None, None))
+        d = ros_io.descriptor(key, doc, default, lo, hi, key not in DYNAMIC)
         if default == []:  # an empty list has no type for ROS: declare it as doubles
-            d = ros_io.descriptor(key, doc, default)
             d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-            values[key] = node.declare_parameter(key, default, d).value
-        else:
-            values[key] = node.declare_parameter(
-                key, default, ros_io.descriptor(key, doc, default)
-            ).value
-    for key, v in values.items():
-        if isinstance(v, (list, tuple)):
-            values[key] = list(v)
+        node.declare_parameter(key, default, d)
+    return path
+
+
+def validate(node: Any, path: Path) -> tuple[RunConfig, dict[str, Any]]:
+    """The run configuration and the node's own values from the parameters as they are now.
+
+    Raises ValueError naming the first bad or unknown parameter."""
+    p = {k: node.get_parameter(k).value for k in NODE_PARAMS}
+    values = {}
+    for key in file_keys(path):
+        v = node.get_parameter(key).value
+        values[key] = list(v) if isinstance(v, (list, tuple)) else v
     unknown = sorted(
         set(getattr(node, "_parameter_overrides", {})) - set(values) - set(p) - {"use_sim_time"}
     )
@@ -188,7 +267,22 @@ def declare_and_validate(node: Any) -> tuple[RunConfig, dict[str, Any]]:
         raise ValueError(
             f"reset_mode must be one of {', '.join(RESET_MODES)}; got {p['reset_mode']!r}"
         )
+    if p["pose_type"] not in ("pose", "odometry"):
+        raise ValueError(f"pose_type must be pose or odometry; got {p['pose_type']!r}")
     cfg = RunConfig.from_params(values, path)  # ValueError names the bad parameter
     if p["checkpoint"] and not Path(p["checkpoint"]).is_file():
         raise ValueError(f"checkpoint: no such file {p['checkpoint']!r}")
     return cfg, p
+
+
+def check_change(name: str, value: Any, cfg: RunConfig | None) -> str | None:
+    """Why a run-time change of ``name`` to ``value`` is refused, or None (ranges and types are
+    ROS's own checks, from the descriptors)."""
+    if name.startswith("learner.") and cfg is not None:
+        try:
+            cfg.learner.replace(**{name.split(".", 1)[1]: value})
+        except (ValueError, TypeError) as e:
+            return str(e)
+    if name == "learner.epsilon_schedule" and value not in CHOICES["epsilon_schedule"]:
+        return f"epsilon_schedule must be one of {', '.join(CHOICES['epsilon_schedule'])}"
+    return None

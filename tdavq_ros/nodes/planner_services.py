@@ -1,13 +1,16 @@
-"""The planner's services: ``~/merge``, ``~/save`` (both wait for the running trial's end) and
-``~/continue`` (operator reset mode). A mixin of the ``Planner`` node."""
+"""The planner's services: ``~/merge``, ``~/save`` (both wait for the running trial's end),
+``~/continue`` (operator reset mode), and the set-parameters callback (a run-time change applies
+at once or is refused with the reason). A mixin of the ``Planner`` node."""
 
 from __future__ import annotations
 
 from typing import Any
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
+from tdavq_ros.nodes.planner_params import DYNAMIC, check_change
 from tdavq_ros.training.trainer import Phase
 
 
@@ -72,3 +75,50 @@ class PlannerServices:
         resp.success = True
         resp.message = f"trial {self.agent.trial + 1} starts on the next observation"
         return resp
+
+    # -- parameters at run time ------------------------------------------------------------------
+    def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
+        """Validate every change first (all or nothing), then apply each one at once. Read-only
+        parameters never get here: ROS refuses them with "read-only" itself."""
+        for prm in params:
+            if prm.name == "use_sim_time" and self.trainer is not None:
+                return SetParametersResult(
+                    successful=False,
+                    reason="use_sim_time is fixed while configured (the clock mode): cleanup, "
+                    "set it, configure",
+                )
+            if prm.name in DYNAMIC:
+                why = check_change(prm.name, prm.value, self.cfg)
+                if why:
+                    return SetParametersResult(successful=False, reason=f"{prm.name}: {why}")
+        if self.trainer is not None:
+            for prm in params:
+                if prm.name in DYNAMIC:
+                    self._apply(prm.name, prm.value)
+        return SetParametersResult(successful=True)
+
+    def _apply(self, name: str, v: Any) -> None:
+        self.p[name] = v
+        tr, a = self.trainer, self.agent
+        if name.startswith("learner."):
+            key = name.split(".", 1)[1]
+            a.config = a.config.replace(**{key: v})
+            self.cfg = self.cfg.replace(learner=a.config)
+            if not a.in_trial:
+                a.epsilon = a.config.epsilon(a.trial)
+        elif name == "run.merge_every":
+            tr.merge_every = v
+            self.cfg = self.cfg.replace(merge_every=v)
+        elif name == "speed":
+            self.speed = v or self.cfg.task.step * self.cfg.task.unit / self.period
+        elif name == "max_trials":
+            tr.set_budget({0: self.cfg.trials, -1: 0}.get(v, v))
+            if tr.phase is Phase.RESETTING and self.active and not self.resets.active:
+                self._begin_reset()
+        elif name == "save_every":
+            tr.save_every = v
+        elif name == "reset_timeout":
+            self.resets.timeout = v
+        elif name in ("stale_after", "max_future"):
+            setattr(self.gate, name, v)
+        self.get_logger().info(f"parameter {name} = {v!r} applied")

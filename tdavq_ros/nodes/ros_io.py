@@ -83,6 +83,12 @@ def pose_xy(msg: Any) -> np.ndarray:
     return np.array([p.x, p.y])
 
 
+def odometry_xy(msg: Any) -> np.ndarray:
+    """nav_msgs/Odometry: the pose part (in ``header.frame_id``, e.g. odom)."""
+    p = msg.pose.pose.position
+    return np.array([p.x, p.y])
+
+
 def wrench_planar(msg: Any) -> np.ndarray:
     w = msg.wrench
     return np.array([w.force.x, w.force.y, w.torque.z])
@@ -115,10 +121,16 @@ def snapshot_msg(codewords: np.ndarray, q: np.ndarray, scale: Any) -> Float64Mul
 
 
 def descriptor(
-    name: str, description: str, value: Any, lo: float | None = None, hi: float | None = None
+    name: str,
+    description: str,
+    value: Any,
+    lo: float | None = None,
+    hi: float | None = None,
+    read_only: bool = False,
 ) -> ParameterDescriptor:
-    """A descriptor with a description and, for numbers, a range when one is given."""
-    d = ParameterDescriptor(name=name, description=description)
+    """A descriptor with a description and, for numbers, a range when one is given;
+    ``read_only``: fixed once declared (``ros2 param set`` is refused with the reason)."""
+    d = ParameterDescriptor(name=name, description=description, read_only=read_only)
     if lo is not None and hi is not None:
         if isinstance(value, bool):
             pass
@@ -133,6 +145,31 @@ def descriptor(
 
 def finite(*arrays: np.ndarray) -> bool:
     return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+def destroy_entities(node: Any, entities: list[Any]) -> None:
+    """Destroy a node's publishers (lifecycle ones too), subscriptions, services, clients and
+    timers (a lifecycle node's ``on_cleanup``)."""
+    from rclpy.client import Client
+    from rclpy.lifecycle.publisher import LifecyclePublisher
+    from rclpy.publisher import Publisher
+    from rclpy.service import Service
+    from rclpy.subscription import Subscription
+    from rclpy.timer import Timer
+
+    for e in entities:
+        if isinstance(e, LifecyclePublisher):
+            node.destroy_lifecycle_publisher(e)
+        elif isinstance(e, Publisher):
+            node.destroy_publisher(e)
+        elif isinstance(e, Subscription):
+            node.destroy_subscription(e)
+        elif isinstance(e, Service):
+            node.destroy_service(e)
+        elif isinstance(e, Client):
+            node.destroy_client(e)
+        elif isinstance(e, Timer):
+            node.destroy_timer(e)
 
 
 #: What a node's constructor raises for a bad parameter (ours, and rclpy's range/type checks).

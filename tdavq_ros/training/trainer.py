@@ -103,6 +103,16 @@ class Trainer:
         return True
 
     # -- requests from outside ----------------------------------------------------------------
+    def set_budget(self, max_trials: int) -> None:
+        """A new trial budget (0: no limit), applied at once between trials: a run that was
+        done goes on (it needs a reset first), one past the new budget is done."""
+        self.max_trials = max_trials
+        over = bool(max_trials and self.agent.trial >= max_trials)
+        if self.phase is Phase.DONE and not over:
+            self.phase = Phase.RESETTING
+        elif self.phase in (Phase.WAITING, Phase.RESETTING) and over:
+            self.phase = Phase.DONE
+
     def request_merge(self, done: Callable[[int, int], None]) -> bool:
         """Merge now between trials (True), or at the end of the running trial (False);
         ``done(before, after)`` is called with the cell counts either way."""
