@@ -28,6 +28,7 @@ API = {
         "PythonExpression": ("expression",),
     },
     "launch.launch_description_sources": {"PythonLaunchDescriptionSource": ("launch_file_path",)},
+    "launch.conditions": {"IfCondition": ("predicate_expression",)},
     "launch_ros.actions": {
         "Node": (
             "package",
@@ -38,6 +39,7 @@ API = {
             "parameters",
             "remappings",
             "arguments",
+            "condition",
         )
     },
     "launch_ros.substitutions": {"FindPackageShare": ("package",)},
@@ -84,7 +86,11 @@ def test_common_launch_starts_sim_and_planner_with_the_task_file(fake_launch):
     args = {
         a[0] if a else kw["name"] for name, a, kw in fake_launch if name == "DeclareLaunchArgument"
     }
-    assert {"task", "params_file", "mode", "rate"} <= args
+    assert {"task", "params_file", "mode", "rate", "autostart", "sim"} <= args
+    assert "autostart" in nodes["planner"]["parameters"][1]
+    remapped = {a for a, _ in nodes["planner"]["remappings"]}
+    assert remapped == {"pose", "wrench", "cmd_vel"}
+    assert "condition" in nodes["sim"] and "condition" not in nodes["planner"]
 
 
 @pytest.mark.parametrize("task", ["open_maze", "critical_maze", "peg_in_hole"])

@@ -1,0 +1,216 @@
+"""The planner as a well-behaved ROS 2 node, through the standard services of a real process:
+every lifecycle transition, parameters that apply or refuse, Odometry input, speed limits."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from geometry_msgs.msg import Twist
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rostest_util import new_domain, probe_node, spin_for, spin_until, start
+from standin import StandInDriver, box_task
+from std_msgs.msg import Float64MultiArray
+
+from tdavq_ros.core import load
+from tdavq_ros.nodes import ros_io
+from tdavq_ros.training.trial_log import read_metrics
+
+NODE = "/tdavq_planner"
+
+
+def call(node, ex, srv_type, name, req, timeout=20.0):
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout), name
+    fut = cli.call_async(req)
+    assert spin_until(ex, fut.done, timeout), name
+    return fut.result()
+
+
+def state(node, ex) -> str:
+    return call(node, ex, GetState, f"{NODE}/get_state", GetState.Request()).current_state.label
+
+
+def transition(node, ex, tid: int) -> bool:
+    req = ChangeState.Request()
+    req.transition.id = tid
+    return call(node, ex, ChangeState, f"{NODE}/change_state", req).success
+
+
+def set_params(node, ex, **values):
+    req = SetParameters.Request()
+    req.parameters = [
+        Parameter(k.replace("__", "."), value=v).to_parameter_msg() for k, v in values.items()
+    ]
+    return call(node, ex, SetParameters, f"{NODE}/set_parameters", req).results
+
+
+def listen_trials(node) -> list:
+    trials: list = []
+    node.create_subscription(
+        Float64MultiArray, f"{NODE}/trial", lambda m: trials.append(list(m.data)),
+        ros_io.LOCKSTEP_QOS,
+    )  # fmt: skip
+    return trials
+
+
+def moving(cmds, since=0) -> bool:
+    return any(math.hypot(vx, vy) > 0 for _, vx, vy in cmds[since:])
+
+
+def test_every_transition_through_the_lifecycle_services(tmp_path):
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=30)
+    save = tmp_path / "run.npz"
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           "autostart:=false", "-p", f"save_path:={save}", "-p",
+                           "resume:=true"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node)
+            trials = listen_trials(node)
+            assert state(node, ex) == "unconfigured"
+            spin_for(ex, 1.0)
+            assert drv.cmds == []  # unconfigured: no command at all
+            assert transition(node, ex, Transition.TRANSITION_CONFIGURE)
+            assert state(node, ex) == "inactive"
+            spin_for(ex, 1.0)
+            assert not moving(drv.cmds)  # inactive: nothing moves
+            assert transition(node, ex, Transition.TRANSITION_ACTIVATE)
+            assert state(node, ex) == "active"
+            assert spin_until(ex, lambda: moving(drv.cmds) and len(trials) >= 2, 30)
+            n = len(drv.cmds)
+            assert spin_until(ex, lambda: moving(drv.cmds, n), 10)  # in a trial
+            assert transition(node, ex, Transition.TRANSITION_DEACTIVATE)
+            assert state(node, ex) == "inactive"
+            spin_for(ex, 0.3)
+            n = len(drv.cmds)
+            assert drv.cmds[-1][1:] == (0.0, 0.0)  # its last command was a stop
+            spin_for(ex, 1.0)
+            assert not moving(drv.cmds, n)
+            done = len(trials)
+            assert transition(node, ex, Transition.TRANSITION_ACTIVATE)
+            assert spin_until(ex, lambda: len(trials) >= done + 1 and moving(drv.cmds, n), 30)
+            assert transition(node, ex, Transition.TRANSITION_DEACTIVATE)
+            assert transition(node, ex, Transition.TRANSITION_CLEANUP)
+            assert state(node, ex) == "unconfigured"
+            saved = load(save).trial
+            assert saved >= done + 1
+            assert transition(node, ex, Transition.TRANSITION_CONFIGURE)  # resumes the run
+            assert transition(node, ex, Transition.TRANSITION_INACTIVE_SHUTDOWN)
+            assert state(node, ex) == "finalized"
+    finally:
+        pl.stop()
+    ends = list(read_metrics(tmp_path / "run.trials.csv")["end"])
+    assert "aborted" in ends  # the deactivated trial: ended without learning from the pause
+    assert len(ends) == saved
+
+
+def test_configure_fails_with_the_reason_and_the_node_stays_up(tmp_path):
+    dom = new_domain()
+    pl = start("planner", ["-p", "autostart:=false", "-p", "learner.bump_rule:=bounce"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            assert not transition(node, ex, Transition.TRANSITION_CONFIGURE)
+            assert state(node, ex) == "unconfigured" and pl.p.poll() is None
+    finally:
+        pl.stop()
+    assert "configure failed" in pl.output() and "bump_rule" in pl.output()
+
+
+def test_parameters_apply_at_once_or_are_refused_with_the_reason(tmp_path):
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=30)
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           "speed:=2.0"], dom, tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node)
+            trials = listen_trials(node)
+            assert spin_until(ex, lambda: moving(drv.cmds), 30), pl.output()
+            speeds = {round(math.hypot(vx, vy), 6) for _, vx, vy in drv.cmds} - {0.0}
+            assert speeds == {2.0}
+            (r,) = set_params(node, ex, max_speed=0.5)
+            assert r.successful
+            n = len(drv.cmds)
+            spin_for(ex, 1.0)
+            speeds = {round(math.hypot(vx, vy), 6) for _, vx, vy in drv.cmds[n + 3 :]} - {0.0}
+            assert speeds == {0.5}, speeds  # clamped at once
+            refused = {
+                "learner__alpha": 0.5,  # structural: read-only
+                "save_path": "/etc/passwd",  # paths: no remote caller chooses a file
+                "task__unit": 1.0,
+                "learner__epsilon_end": 2.0,  # out of its range
+                "learner__epsilon_schedule": "bogus",
+                "use_sim_time": True,
+            }
+            for k, v in refused.items():
+                (r,) = set_params(node, ex, **{k: v})
+                assert not r.successful and r.reason, k
+            (r,) = set_params(node, ex, learner__alpha=0.5)
+            assert "read-only" in r.reason
+            (r,) = set_params(node, ex, learner__epsilon_schedule="bogus")
+            assert "epsilon_schedule" in r.reason
+            rs = set_params(node, ex, learner__epsilon_end=0.0, learner__rho=0.2)
+            assert len(rs) == 2 and all(r.successful for r in rs)
+            n = len(trials)
+            assert spin_until(ex, lambda: len(trials) >= n + 1, 30)
+            (r,) = set_params(node, ex, max_trials=int(trials[-1][0]) + 1)
+            assert r.successful
+            assert spin_until(ex, lambda: len(trials) >= n + 2, 30)
+            k = len(trials)
+            spin_for(ex, 1.5)
+            assert len(trials) == k  # the budget applies: done, no more trials
+            n = len(drv.cmds)
+            spin_for(ex, 0.5)
+            assert not moving(drv.cmds, n)
+    finally:
+        pl.stop()
+    log = pl.output()
+    assert "parameter max_speed = 0.5 applied" in log and "learner.rho = 0.2 applied" in log
+
+
+def test_odometry_input_and_plain_twist_output(tmp_path):
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=30)
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           "pose_type:=odometry", "-p", "stamped:=false"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom, "base") as (node, ex):
+            pub = node.create_publisher(Odometry, "pose", ros_io.SENSOR_QOS)
+            got = []
+            node.create_subscription(Twist, "cmd_vel", got.append, ros_io.COMMAND_QOS)
+            pos = [1.0, 1.0]
+
+            def send():
+                m = Odometry()
+                m.header.stamp = node.get_clock().now().to_msg()
+                m.header.frame_id, m.child_frame_id = "map", "base_link"
+                m.pose.pose.position.x, m.pose.pose.position.y = pos
+                pub.publish(m)
+
+            node.create_timer(0.01, send)
+            assert spin_until(ex, lambda: any(t.linear.x or t.linear.y for t in got), 30), (
+                pl.output()
+            )
+    finally:
+        pl.stop()
+
+
+@pytest.mark.parametrize("arg", ["learner.alpha:=7.0", "nonsense_param:=1", "reset_mode:=homing"])
+def test_bad_or_unknown_parameter_exits_2_with_its_name_and_no_traceback(tmp_path, arg):
+    p = start("planner", ["-p", arg], new_domain(), tmp_path / "planner.log")
+    try:
+        code = p.p.wait(30)
+    finally:
+        p.stop()
+    out = p.output()
+    assert code == 2, out
+    assert arg.split(":=")[0] in out and "Traceback" not in out, out
