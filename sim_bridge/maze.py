@@ -125,6 +125,21 @@ class MazeWorld(BulletWorld):
             if r[0] <= x <= r[2] and r[1] <= y <= r[3] and self.is_free(x, y)
         ]
 
+    def occupancy(self, res: float = 0.5) -> tuple[np.ndarray, float, float, float]:
+        """The walls as an occupancy grid: (occupied[row, col] with rows along y, x0, y0, res),
+        world units, covering the maze and its outer walls. A cell is occupied when its centre
+        lies inside a wall."""
+        x0, y0 = -1.0, -1.0
+        nx = math.ceil((self.width + 2.0) / res)
+        ny = math.ceil((self.height + 2.0) / res)
+        cx = x0 + (np.arange(nx) + 0.5) * res
+        cy = y0 + (np.arange(ny) + 0.5) * res
+        gx, gy = np.meshgrid(cx, cy)
+        occ = np.zeros(gx.shape, dtype=bool)
+        for wx0, wy0, wx1, wy1 in self.walls:
+            occ |= (gx >= wx0) & (gx <= wx1) & (gy >= wy0) & (gy <= wy1)
+        return occ, x0, y0, res
+
     def in_goal(self, x: float, y: float) -> bool:
         g = self.goal
         return g[0] <= x <= g[2] and g[1] <= y <= g[3]

@@ -152,6 +152,22 @@ class PegInHoleWorld(BulletWorld):
         shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, physicsClientId=self._cid)
         return pb.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=self._cid)
 
+    def occupancy(self, res: float = 0.5) -> tuple[np.ndarray, float, float, float]:
+        """The surface, the hole (with its chamfers) and its bottom as an occupancy grid in the
+        peg's plane: (occupied[row, col] with rows along y, x0, y0, res), world units."""
+        p = self.params
+        d, c = p.hole_depth, p.hole_chamfer
+        hl, hr = self.hole
+        x0, y0 = 0.0, -d - 1.0
+        nx = math.ceil(self.W / res)
+        ny = math.ceil((self.H - y0) / res)
+        gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y0 + (np.arange(ny) + 0.5) * res)
+        below = (gy >= -d) & (gy <= 0.0)
+        widen = np.clip(gy + c, 0.0, None)  # the chamfer opens the mouth by 1 per unit of height
+        occ = below & ((gx <= hl - widen) | (gx >= hr + widen))
+        occ |= (gy >= -d - 1.0) & (gy < -d) & (gx >= hl) & (gx <= hr)
+        return occ, x0, y0, res
+
     @property
     def tip(self) -> np.ndarray:
         """The peg's tip (bottom centre), world units."""

@@ -26,6 +26,7 @@ from typing import Any
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
+from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -115,6 +116,11 @@ class Sim(Node):
             event_callbacks=ros_io.warn_only_sub(log, "cmd_vel"),
         )
         self.create_service(Trigger, "~/reset", self._on_reset)
+        # the world's geometry, once and latched: RViz shows it, a bag keeps it for the analysis
+        self.map_pub = self.create_publisher(
+            OccupancyGrid, "map", ros_io.LATCHED_QOS, event_callbacks=ros_io.quiet_pub()
+        )
+        self.map_pub.publish(self._map())
         self.obs, _ = self.world.reset(seed=self.p["seed"])
         if self.lockstep:
             self.create_timer(
@@ -153,6 +159,20 @@ class Sim(Node):
             values[key] = list(v) if isinstance(v, (list, tuple)) else v
         values["max_steps"] = 2**31 - 1  # trials are the planner's business
         return p, WorldParams.from_dict(values)
+
+    def _map(self) -> OccupancyGrid:
+        """The walls (mazes) or the surface and hole (peg) as nav_msgs/OccupancyGrid, SI."""
+        occ, x0, y0, res = self.world.occupancy()
+        L = self.world.unit
+        m = OccupancyGrid()
+        m.header.frame_id = self.p["frame_id"]
+        m.header.stamp = ros_io.s_to_stamp(self._now())
+        m.info.resolution = float(res * L)
+        m.info.height, m.info.width = occ.shape
+        m.info.origin.position.x, m.info.origin.position.y = float(x0 * L), float(y0 * L)
+        m.info.origin.orientation.w = 1.0
+        m.data = (occ.astype("int8") * 100).ravel().tolist()
+        return m
 
     # -- time ----------------------------------------------------------------------------------
     def _now(self) -> float:

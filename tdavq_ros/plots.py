@@ -95,14 +95,21 @@ def partition_arrays(
     bounds: tuple[float, float, float, float] | None = None,
     world: Any = None,
     res: float = 0.1,
+    occupancy: tuple[np.ndarray, float, float, float] | None = None,
 ) -> None:
     """The partition figure from arrays (codewords in SI, Q), e.g. a recorded snapshot.
 
     ``bounds`` (x0, x1, y0, y1) in world units; without it, the codewords' and paths' extent.
-    ``world`` (optional) adds walls, goal or hole.
+    ``world`` (optional) adds walls, goal or hole; ``occupancy`` (occupied[row, col], x0, y0,
+    resolution in metres, as a recorded nav_msgs/OccupancyGrid) draws the walls from a bag.
     """
     greedy = q.argmax(axis=1)
     sc = np.asarray(scale, dtype=float)
+    if bounds is None and occupancy is not None:
+        occ, ox, oy, ores = occupancy
+        bounds = (ox / unit, (ox + occ.shape[1] * ores) / unit, oy / unit)
+        bounds += ((oy + occ.shape[0] * ores) / unit,)
+        res = max(res, (bounds[1] - bounds[0]) / 400, (bounds[3] - bounds[2]) / 400)
     if bounds is None:
         pts_xy = np.vstack([cw[:, :2]] + [np.asarray(p) for p in paths if len(p)]) / unit
         lo, hi = pts_xy.min(axis=0) - 1.0, pts_xy.max(axis=0) + 1.0
@@ -161,6 +168,17 @@ def partition_arrays(
         g = world.goal
         ax.add_patch(
             plt.Rectangle((g[0], g[1]), g[2] - g[0], g[3] - g[1], fill=False, ec="green", lw=2)
+        )
+    if occupancy is not None:
+        occ, ox, oy, ores = occupancy
+        h, w = occ.shape
+        ext = (ox / unit, (ox + w * ores) / unit, oy / unit, (oy + h * ores) / unit)
+        ax.imshow(
+            np.ma.masked_where(~occ, occ),
+            origin="lower",
+            extent=ext,
+            cmap=ListedColormap(["#444455"]),
+            interpolation="nearest",
         )
     c = cw[shown, :2] / unit
     d = np.array([directions[a] for a in greedy[shown]]) if shown.any() else np.zeros((0, 2))

@@ -278,3 +278,22 @@ def test_snapshot_layout_roundtrip():
     np.testing.assert_array_equal(c2, cw)
     np.testing.assert_array_equal(q2, q)
     np.testing.assert_array_equal(s2, [0.005, 0.005, 5.0, 5.0, 0.1])
+
+
+def test_trial_paths_are_cut_at_each_reset():
+    """Two trials of one-unit steps with a reset jump between them: two paths, neither holds
+    the jump, each starts where its trial started."""
+    from tdavq_ros.bags.analysis import BagData, _trial_paths
+
+    d = BagData()
+    t = 0
+    for first, n in (((0.0, 0.0), 5), ((9.0, 9.0), 4)):
+        for k in range(n):
+            t += 10
+            d.poses.append((t, first[0] + 0.5 * k, first[1]))
+        d.trials.append((t + 1, [len(d.trials) + 1, n, 0, 0, 1, 0]))
+    paths = _trial_paths(d, 3)
+    assert len(paths) == 2
+    assert paths[0][0].tolist() == [0.0, 0.0] and paths[1][0].tolist() == [9.0, 9.0]
+    for p in paths:
+        assert np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= 0.5

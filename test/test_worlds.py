@@ -214,3 +214,32 @@ def test_gymnasium_env_checker_passes(open_maze):
         check_env(env, skip_render_check=True)
         env.close()
     assert isinstance(w, PegInHoleWorld)
+
+
+def test_occupancy_grids_hold_the_walls_and_the_hole():
+    """Cells whose centres lie in a wall are occupied; the opening, the hole and free space
+    are not (checked at points derived from the configuration, not from the grid code)."""
+    maze = from_param_file_path("critical_maze")
+    occ, x0, y0, res = maze.occupancy(0.5)
+
+    def at(x, y):
+        return bool(occ[int((y - y0) / res), int((x - x0) / res)])
+
+    assert at(20.2, 14.6) and at(-0.6, 5.2) and at(45.2, 30.6)  # barrier, outer walls
+    assert not at(40.6, 14.6)  # the opening (x 40-41)
+    assert not at(20.2, 5.2) and not at(20.2, 25.2)
+    maze.close()
+    peg = from_param_file_path("peg_in_hole")
+    occ, x0, y0, res = peg.occupancy(0.5)
+    hl, hr = peg.hole
+    assert at(5.2, -4.2) and at(60.2, -0.2)  # the surface's blocks
+    assert not at(32.2, -4.2) and not at(32.2, 10.2)  # inside the hole, above the surface
+    assert not at(hl - 0.6, -0.2)  # the chamfer's mouth is open near the surface
+    assert at(32.2, -8.6)  # the hole's bottom
+    peg.close()
+
+
+def from_param_file_path(name):
+    from sim_bridge.worlds import from_param_file
+
+    return from_param_file(str(CONFIG / f"{name}.yaml"))

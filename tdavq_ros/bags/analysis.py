@@ -33,6 +33,8 @@ class BagData:
     poses: list[tuple[int, float, float]] = field(default_factory=list)  # (recv ns, x, y)
     cmd_stamps: list[float] = field(default_factory=list)  # header stamps (s)
     cmd_recv: list[int] = field(default_factory=list)
+    #: the world from nav_msgs/OccupancyGrid ``map``: (occupied[row, col], x0, y0, res), metres
+    occupancy: tuple[np.ndarray, float, float, float] | None = None
     counts: dict[str, int] = field(default_factory=dict)
 
 
@@ -76,6 +78,7 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
                 "trial": _topic(conns, "/trial", "std_msgs/msg/Float64MultiArray"),
                 "snapshot": _topic(conns, "/snapshot", "std_msgs/msg/Float64MultiArray"),
                 "pose": _topic(conns, "pose", "geometry_msgs/msg/PoseStamped"),
+                "map": _topic(conns, "map", "nav_msgs/msg/OccupancyGrid"),
                 "cmd_vel": _topic(conns, "cmd_vel", "geometry_msgs/msg/TwistStamped")
                 or _topic(conns, "cmd_vel", "geometry_msgs/msg/Twist"),
             }
@@ -95,6 +98,11 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
                         data.trials.append((t, [float(v) for v in msg.data]))
                 elif kind == "snapshot":
                     data.snapshot = snapshot_from_msg(msg)
+                elif kind == "map":
+                    info = msg.info
+                    occ = np.asarray(msg.data, dtype=np.int16).reshape(info.height, info.width)
+                    o = info.origin.position
+                    data.occupancy = (occ >= 50, float(o.x), float(o.y), float(info.resolution))
                 elif kind == "pose":
                     p = msg.pose.position
                     data.poses.append((t, p.x, p.y))
@@ -175,6 +183,7 @@ def analyze(bag: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
             out / "partition.png",
             "Partition from the last snapshot",
             paths,
+            occupancy=data.occupancy,
         )
         lines.append(f"- last codebook snapshot: {len(cw)} codewords, {q.shape[1]} actions")
     else:
@@ -214,18 +223,27 @@ def analyze(bag: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
 
 
 def _trial_paths(data: BagData, n: int) -> list[np.ndarray]:
-    """Pose paths of the last n trials, cut at the trial summaries' receive times."""
+    """Pose paths of the last n trials: cut at the trial summaries' receive times, and at the
+    reset inside each window (a jump far beyond a step), so no line joins two trials."""
     if not data.poses:
         return []
     t = np.array([p[0] for p in data.poses])
     xy = np.array([(p[1], p[2]) for p in data.poses])
     ends = [tt for tt, _ in data.trials] or [t[-1]]
     bounds = [t[0] - 1, *ends]
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    moved = step[step > 1e-9]
+    jump = 3.0 * float(np.median(moved)) if len(moved) else np.inf
     paths = []
-    for a, b in zip(bounds[-n - 1 : -1], bounds[-n:]):
-        sel = (t > a) & (t <= b)
-        if sel.sum() > 1:
-            paths.append(xy[sel])
+    for a, b in list(zip(bounds[:-1], bounds[1:]))[-n:]:  # (also with fewer than n trials)
+        idx = np.flatnonzero((t > a) & (t <= b))
+        if len(idx) < 2:
+            continue
+        seg = xy[idx]
+        cuts = np.flatnonzero(np.linalg.norm(np.diff(seg, axis=0), axis=1) > jump)
+        start = cuts[-1] + 1 if len(cuts) else 0  # the trial's own poses: after its reset
+        if len(seg) - start > 1:
+            paths.append(seg[start:])
     return paths
 
 

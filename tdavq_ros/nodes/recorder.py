@@ -38,6 +38,7 @@ DEFAULT_TOPICS = [
     "/tdavq_planner/trial",
     "/tdavq_planner/snapshot",
     "/diagnostics",
+    "map",
 ]
 
 
