@@ -7,6 +7,7 @@ or remapped runs work too. No ROS import.
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 from dataclasses import dataclass, field
@@ -235,7 +236,7 @@ def _trial_paths(data: BagData, n: int) -> list[np.ndarray]:
     moved = step[step > 1e-9]
     jump = 3.0 * float(np.median(moved)) if len(moved) else np.inf
     paths = []
-    for a, b in list(zip(bounds[:-1], bounds[1:]))[-n:]:  # (also with fewer than n trials)
+    for a, b in list(itertools.pairwise(bounds))[-n:]:  # (also with fewer than n trials)
         idx = np.flatnonzero((t > a) & (t <= b))
         if len(idx) < 2:
             continue
