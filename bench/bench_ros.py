@@ -71,10 +71,10 @@ def _spin(ex, seconds: float) -> None:
         ex.spin_once(timeout_sec=0.01)
 
 
-def realtime(rate: float, seconds: float) -> dict[str, float]:
+def realtime(rate: float, seconds: float, loop: str = "thread") -> dict[str, float]:
     dom = random.randint(120, 220)
     sim = _start("sim", ["-p", f"rate:={rate}", "-p", "cmd_timeout:=1.0"], dom)
-    pl = _start("planner", ["-p", f"control_rate:={rate}"], dom)
+    pl = _start("planner", ["-p", f"control_rate:={rate}", "-p", f"control_loop:={loop}"], dom)
     ctx, node, ex = _probe(dom)
     stamps: list[float] = []
     diag: list[DiagnosticArray] = []
@@ -147,18 +147,27 @@ def lockstep(seconds: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument(
+        "--loops", default="thread,timer,multi", help="control_loop values, side by side"
+    )
+    ap.add_argument("--rates", default="100,500,1000", help="control rates (Hz)")
+    ap.add_argument("--no-lockstep", action="store_true")
     args = ap.parse_args()
     print(
-        f"{'mode':<18} {'achieved Hz':>11} {'period p50':>10} {'p99 (ms)':>9} "
-        f"{'missed':>7} {'latency p50':>11} {'p99 (ms)':>9}"
+        f"{'loop':<7} {'mode':<18} {'achieved Hz':>11} {'period p50':>10} {'p99 (ms)':>9} "
+        f"{'missed':>11} {'latency p50':>11} {'p99 (ms)':>9}"
     )
-    for rate in (100.0, 500.0, 1000.0):
-        r = realtime(rate, args.seconds)
-        print(
-            f"{f'real-time {rate:.0f} Hz':<18} {r['rate']:>11.1f} {r['p50']:>10.3f} "
-            f"{r['p99']:>9.3f} {r['missed']:>4}/{r['ticks']:<5} {r['lat50']:>8.3f} "
-            f"{r['lat99']:>9.3f}"
-        )
+    for rate in (float(r) for r in args.rates.split(",")):
+        for loop in args.loops.split(","):
+            r = realtime(rate, args.seconds, loop)
+            print(
+                f"{loop:<7} {f'real-time {rate:.0f} Hz':<18} {r['rate']:>11.1f} "
+                f"{r['p50']:>10.3f} {r['p99']:>9.3f} {r['missed']:>5}/{r['ticks']:<5} "
+                f"{r['lat50']:>11.3f} {r['lat99']:>9.3f}",
+                flush=True,
+            )
+    if args.no_lockstep:
+        return
     print(f"lock-step training: {lockstep(args.seconds):.0f} steps/s")
     print("targets: 1 kHz with <= 0.1 % missed ticks; lock-step >= 1500 steps/s")
 

@@ -82,7 +82,8 @@ def test_merge_never_grows_and_averages(data, dim, n_actions, m, order, metric, 
         merge_pair=pair,
     )
     a = TDAVQ.from_arrays(cfg, cw, q)
-    pairs = merge_candidates(cw, q, cfg)
+    pairs = brute_force_pairs(cw, q, rho, metric, pair)  # derived here, not by the product
+    assert merge_candidates(cw, q, cfg) == pairs
     before, after = a.merge()
     assert before == m and after <= before and a.n_cells == after
     if order == "snapshot":
@@ -102,6 +103,50 @@ def test_merge_never_grows_and_averages(data, dim, n_actions, m, order, metric, 
             np.testing.assert_allclose(qq, expected[tuple(c)])
     if not pairs:
         assert after == before
+
+
+def brute_force_pairs(cw, q, rho, metric, pair):
+    """Fig. 3's merge test by plain loops: c_j is c_i's unique nearest neighbour
+    (||c_i - c_j|| < ||c_i - c_h|| for every other h), and the profiles differ by <= rho
+    (sum of squared differences, or their mean over actions); ``mutual``: also i for j."""
+    m, n = len(cw), len(q[0])
+
+    def d2(i, j):
+        return sum((float(a) - float(b)) ** 2 for a, b in zip(cw[i], cw[j]))
+
+    nearest = {}
+    for i in range(m):
+        others = sorted((d2(i, j), j) for j in range(m) if j != i)
+        if others and (len(others) == 1 or others[0][0] < others[1][0]):
+            nearest[i] = others[0][1]
+    out = []
+    for i, j in sorted(nearest.items()):
+        diff = sum((float(a) - float(b)) ** 2 for a, b in zip(q[i], q[j]))
+        if metric == "mean":
+            diff /= n
+        if diff <= rho and (pair == "one_way" or nearest.get(j) == i):
+            out.append((i, j))
+    return out
+
+
+def test_a_merge_worked_by_hand():
+    """Codewords 0, 1, 5, 11 on a line. Nearest: 0->1, 1->0, 5->1 (4 < 6), 11->5. Profile
+    differences (sum of squares over 2 actions): (0,1) 0.01 + 0 = 0.01; (2,1) 0.04 + 0.04 =
+    0.08; (3,2) 0.25 + 0 = 0.25. With rho = 0.1 the pairs are (0,1), (1,0), (2,1); a snapshot
+    pass merges 0 and 1 (2's partner is used), leaving 5, 11 and the midpoint 0.5 with the mean
+    profile. ``mean`` halves the differences: (3,2) 0.125 still > 0.1. ``mutual``: only 0-1."""
+    cw = np.array([[0.0], [1.0], [5.0], [11.0]])
+    q = np.array([[0.1, 0.0], [0.0, 0.0], [0.2, 0.2], [0.7, 0.2]])
+    cfg = LearnerConfig(dim=1, n_actions=2, rho=0.1)
+    assert merge_candidates(cw, q, cfg) == [(0, 1), (1, 0), (2, 1)]
+    assert merge_candidates(cw, q, cfg.replace(merge_pair="mutual")) == [(0, 1), (1, 0)]
+    assert merge_candidates(cw, q, cfg.replace(rho=0.3, merge_metric="mean")) == [
+        (0, 1), (1, 0), (2, 1), (3, 2)
+    ]  # fmt: skip
+    a = TDAVQ.from_arrays(cfg, cw, q)
+    assert a.merge() == (4, 3)
+    np.testing.assert_allclose(a.codewords[:, 0], [5.0, 11.0, 0.5])
+    np.testing.assert_allclose(a.q, [[0.2, 0.2], [0.7, 0.2], [0.05, 0.0]])
 
 
 @settings(max_examples=60, deadline=None)

@@ -214,3 +214,25 @@ def test_bad_or_unknown_parameter_exits_2_with_its_name_and_no_traceback(tmp_pat
     out = p.output()
     assert code == 2, out
     assert arg.split(":=")[0] in out and "Traceback" not in out, out
+
+
+@pytest.mark.parametrize("loop", ["thread", "multi"])
+def test_the_other_control_loops_drive_trials_at_the_rate(tmp_path, loop):
+    """control_loop thread (own thread, absolute deadlines) and multi (multi-threaded
+    executor) command at the control rate and run trials to their end like the timer."""
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=20)
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           f"control_loop:={loop}"], dom, tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = StandInDriver(node)
+            trials = listen_trials(node)
+            assert spin_until(ex, lambda: len(trials) >= 3 and len(drv.cmds) > 150, 40), pl.output()
+            stamps = [c[0] for c in drv.cmds[-100:]]
+            rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+            assert rate == pytest.approx(50.0, rel=0.1)
+            (r,) = set_params(node, ex, max_speed=1.0)  # the lock: a change from the executor
+            assert r.successful
+    finally:
+        pl.stop()

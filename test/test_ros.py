@@ -177,7 +177,8 @@ def test_planner_runs_without_sim_bridge_or_pybullet(tmp_path, box_file):
 
 def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
     """sim (lock-step, /clock) + planner (use_sim_time): same seed and configuration as the
-    headless runner give the same codebook and Q, exactly."""
+    headless runner give the same codebook and Q, exactly — with merges every 4 trials and
+    epsilon down to its floor by trial 10, so merging and the greedy phase are inside it."""
     dom = new_domain()
     trials = 25
     ck = tmp_path / "ros.npz"
@@ -195,6 +196,10 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
             f"save_path:={ck}",
             "-p",
             "seed:=3",
+            "-p",
+            "run.merge_every:=4",
+            "-p",
+            "learner.epsilon_decay_trials:=10",
         ],
         dom,
         tmp_path / "planner.log",
@@ -206,9 +211,10 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
         sim.stop()
     assert ck.exists(), planner.output() + sim.output()
     ros = load(ck)
-    cfg = run_config.load("open_maze")
-    ref, _ = train(cfg, seed=3, trials=trials)
-    assert ros.trial == ref.trial == trials
+    cfg = run_config.load("open_maze").replace(merge_every=4).with_learner(epsilon_decay_trials=10)
+    ref, res = train(cfg, seed=3, trials=trials)
+    assert sum(r.merged for r in res) > 0 and res[-1].epsilon == cfg.learner.epsilon_end
+    assert ros.trial == ref.trial == trials and ros.merges == ref.merges
     assert ros.total_steps == ref.total_steps
     np.testing.assert_array_equal(ros.codewords, ref.codewords)
     np.testing.assert_array_equal(ros.q, ref.q)

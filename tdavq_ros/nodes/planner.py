@@ -15,6 +15,7 @@ callback that fails is counted and the robot stopped, and the node stays up.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import deque
 from typing import Any
@@ -23,7 +24,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
@@ -33,6 +34,7 @@ from visualization_msgs.msg import MarkerArray
 
 from tdavq_ros.nodes import ros_io
 from tdavq_ros.nodes.input_gate import InputGate
+from tdavq_ros.nodes.planner_loop import PlannerLoop
 from tdavq_ros.nodes.planner_params import declare, validate
 from tdavq_ros.nodes.planner_services import PlannerServices
 from tdavq_ros.nodes.planner_trials import PlannerTrials
@@ -43,7 +45,7 @@ STEADY = rclpy.clock.ClockType.STEADY_TIME
 OK_, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
-class Planner(PlannerTrials, PlannerServices, LifecycleNode):
+class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
     """TD-AVQ planner, a managed (lifecycle) node: pose/range/wrench in, cmd_vel out;
     merge/save/continue services. Unconfigured: parameters only. Configure: validate them,
     build the task and the trainer (or resume), make the endpoints. Active: commands and
@@ -61,6 +63,14 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         self.active = False
         self.configure_error = ""
         self.entities: list[Any] = []
+        # one lock around the trainer and the node's state: the control thread (control_loop
+        # thread) and the executor's callbacks never interleave inside a step
+        self.lock = threading.RLock()
+        self._loop: threading.Thread | None = None
+        self._loop_stop = threading.Event()
+        self.control_loop = self.get_parameter("control_loop").value
+        if self.control_loop == "multi":
+            self.preferred_executor = "multi"  # ros_io.run_node spins it on a MultiThreadedExecutor
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != OK_:
                 raise ValueError(self.configure_error)  # for `ros2 run`: the message, exit 2
@@ -81,28 +91,37 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         return OK_
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.active = True
-        self.heard.clear()  # inputs must be heard anew before anything moves
-        super().on_activate(state)
-        if self.trainer.phase is Phase.RESETTING and not self.resets.active:
-            self._begin_reset()  # a trial aborted while inactive: reset now that we may move
+        with self.lock:
+            self.active = True
+            self.heard.clear()  # inputs must be heard anew before anything moves
+            super().on_activate(state)
+            if self.trainer.phase is Phase.RESETTING and not self.resets.active:
+                self._begin_reset()  # a trial aborted while inactive: reset now that we may move
+        if self.control_loop == "thread" and not self.lockstep:
+            self._loop_stop.clear()
+            self._loop = threading.Thread(target=self._run_loop, name="tdavq-control", daemon=True)
+            self._loop.start()
         self.get_logger().info(f"active at trial {self.agent.trial}")
         return OK_
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._publish(-1, self._now())  # the last command: stop
-        self.active = False
-        if self.trainer.abort_trial():
-            self.get_logger().info(f"deactivated: trial {self.agent.trial} aborted, paused")
-        return super().on_deactivate(state)
+        self._stop_loop()
+        with self.lock:
+            self._publish(-1, self._now())  # the last command: stop
+            self.active = False
+            if self.trainer.abort_trial():
+                self.get_logger().info(f"deactivated: trial {self.agent.trial} aborted, paused")
+            return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_loop()
         self.finish()
         self._destroy_endpoints()
         self.trainer = None
         return OK_
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_loop()
         if self.active:
             self._publish(-1, self._now())
             self.active = False
@@ -113,6 +132,7 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         return OK_
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_loop()
         self.active = False
         if self.trainer is not None:
             self.finish()
@@ -188,6 +208,7 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
         keep(self.cmd_pub)
         odom = self.p["pose_type"] == "odometry"
+        inputs = ReentrantCallbackGroup() if self.control_loop == "multi" else None
         subs = {
             "pose": (Odometry, ros_io.odometry_xy) if odom else (PoseStamped, ros_io.pose_xy),
             "wrench": (WrenchStamped, ros_io.wrench_planar),
@@ -202,6 +223,7 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
                     self._on_input(name, conv),
                     qos,
                     event_callbacks=ros_io.warn_only_sub(log, name),
+                    callback_group=inputs,
                 )
             )
         quiet = ros_io.quiet_pub
@@ -237,7 +259,7 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
             # wall-clock watchdog stops the robot if the sim goes silent
             self.create_timer(timeout, self._guarded(self._watchdog), clock=steady)
             if self.lockstep
-            else self.create_timer(self.period, self._guarded(self._tick)),
+            else self._control_timer(),
             self.create_timer(0.05, self._guarded(self._poll_reset), clock=steady),
             self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady),
         ]
@@ -251,12 +273,15 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         """A callback that cannot take the node down: a failure is counted, logged (throttled),
         shown at ERROR in /diagnostics, and the robot is commanded zero."""
 
+        lock = self.lock
+
         def run(*args: Any) -> Any:
-            try:
-                return fn(*args)
-            except Exception as e:
-                self._fault(fn.__name__, e)
-                return None
+            with lock:
+                try:
+                    return fn(*args)
+                except Exception as e:
+                    self._fault(fn.__name__, e)
+                    return None
 
         return run
 
@@ -308,50 +333,6 @@ class Planner(PlannerTrials, PlannerServices, LifecycleNode):
         return {k: self.latest[k] for k in self.task.needs}
 
     # -- control loop --------------------------------------------------------------------------
-    def _count_tick(self) -> None:
-        w = time.perf_counter()
-        if self.tick_times and not self.lockstep and w - self.tick_times[-1] > 1.5 * self.period:
-            self.missed += int((w - self.tick_times[-1]) / self.period - 0.5)
-        self.tick_times.append(w)
-        self.ticks += 1
-
-    def _tick(self) -> None:
-        """Real-time control tick (a timer at control_rate on the node's clock)."""
-        if not self.active:
-            return
-        self._count_tick()
-        if self._check_silence():
-            return
-        self._step(self._now())
-
-    def _watchdog(self) -> None:
-        """Lock-step: ticks come with the observations; stop if they stop coming."""
-        if self.active:
-            self._check_silence()
-
-    def _poll_reset(self) -> None:
-        if self.active:  # a reset (homing) moves the robot: only while active
-            self.resets.poll()
-
-    def _check_silence(self) -> bool:
-        """True (and the robot stopped, the running trial aborted) while an input is silent."""
-        wall = time.monotonic()
-        self.silent = [
-            k for k in self.task.needs if wall - self.heard.get(k, -1e9) > self.p["input_timeout"]
-        ]
-        if not self.silent:
-            return False
-        for k in self.silent:  # a new driver may start its clock anywhere
-            self.gate.forget(k)
-        if self.trainer.phase is Phase.RUNNING:
-            self.get_logger().warn(
-                f"input silent for {self.p['input_timeout']} s ({', '.join(self.silent)}): "
-                f"robot stopped, trial {self.agent.trial + 1} aborted"
-            )
-            self.trainer.abort_trial()
-        self._publish(-1, self._now())
-        return True
-
     def _step(self, now: float) -> None:
         """One control tick: learn from the latest observation, command the next action."""
         u = -1

@@ -20,6 +20,7 @@ from tdavq_ros.training.run_config import RunConfig, config_dir, read_params
 from tdavq_ros.training.tasks import TaskParams
 
 RESET_MODES = ("service", "operator", "none")
+LOOPS = ("thread", "timer", "multi")
 
 #: Node-level parameters: name -> (default, description, lo, hi)
 NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
@@ -31,6 +32,14 @@ NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
         None,
     ),
     "control_rate": (10.0, "control loop rate (Hz): one learner step per tick", 0.1, 10000.0),
+    "control_loop": (
+        "timer",
+        "real time: timer (an executor timer; the fastest measured here), thread (its own "
+        "thread with absolute deadlines; the executor only receives) or multi (a timer in its "
+        "own callback group on a multi-threaded executor); README: Speed",
+        None,
+        None,
+    ),
     "speed": (0.0, "commanded speed (m/s); 0 = one task step per control period", 0.0, 100.0),
     "max_speed": (
         0.0,
@@ -266,6 +275,10 @@ def validate(node: Any, path: Path) -> tuple[RunConfig, dict[str, Any]]:
     if p["reset_mode"] not in RESET_MODES:
         raise ValueError(
             f"reset_mode must be one of {', '.join(RESET_MODES)}; got {p['reset_mode']!r}"
+        )
+    if p["control_loop"] not in LOOPS:
+        raise ValueError(
+            f"control_loop must be one of {', '.join(LOOPS)}; got {p['control_loop']!r}"
         )
     if p["pose_type"] not in ("pose", "odometry"):
         raise ValueError(f"pose_type must be pose or odometry; got {p['pose_type']!r}")

@@ -20,6 +20,7 @@ class PlannerServices:
     resets: Any
     p: dict[str, Any]
     pending_saves: list[Future]
+    lock: Any
     save_path: Any
 
     _publish_codebook: Any  # the node's
@@ -29,10 +30,12 @@ class PlannerServices:
             resp.success, resp.message = False, "the grid learner has no codebook to merge"
             return resp
         fut = Future()
-        now = self.trainer.request_merge(lambda b, a: fut.set_result((b, a)))
+        with self.lock:
+            now = self.trainer.request_merge(lambda b, a: fut.set_result((b, a)))
         before, after = await fut
         if now:
-            self._publish_codebook()
+            with self.lock:
+                self._publish_codebook()
         resp.success = True
         when = "now" if now else "at the end of the trial"
         resp.message = f"merged {when}: cells before {before}, after {after}"
@@ -40,9 +43,10 @@ class PlannerServices:
 
     async def _on_save(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         fut = Future()
-        self.pending_saves.append(fut)
-        if self.trainer.phase is not Phase.RUNNING:
-            self._save_and_answer()
+        with self.lock:
+            self.pending_saves.append(fut)
+            if self.trainer.phase is not Phase.RUNNING:
+                self._save_and_answer()
         resp.success, resp.message = await fut
         return resp
 
@@ -65,7 +69,9 @@ class PlannerServices:
         self.pending_saves = []
 
     def _on_continue(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        if not self.resets.operator_continue():
+        with self.lock:
+            waiting = self.resets.operator_continue()
+        if not waiting:
             resp.success = False
             resp.message = (
                 f"not waiting for a person (phase {self.trainer.phase.value}, reset_mode "
@@ -92,9 +98,10 @@ class PlannerServices:
                 if why:
                     return SetParametersResult(successful=False, reason=f"{prm.name}: {why}")
         if self.trainer is not None:
-            for prm in params:
-                if prm.name in DYNAMIC:
-                    self._apply(prm.name, prm.value)
+            with self.lock:
+                for prm in params:
+                    if prm.name in DYNAMIC:
+                        self._apply(prm.name, prm.value)
         return SetParametersResult(successful=True)
 
     def _apply(self, name: str, v: Any) -> None:
