@@ -32,6 +32,8 @@ setup(
             "ros-jazzy-nav-msgs",
             "ros-jazzy-lifecycle-msgs",
         ],
+        # the ray backend of tdavq experiment / reproduce / sweep (--backend ray)
+        "cluster": ["ray>=2.61"],
         # the DQN peer (tdavq experiment peers); torch 2.13.0 is the CPU build on this machine
         "baselines": ["torch==2.13.0", "stable-baselines3"],
         "test": [

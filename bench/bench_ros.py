@@ -147,9 +147,7 @@ def lockstep(seconds: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument(
-        "--loops", default="thread,timer,multi", help="control_loop values, side by side"
-    )
+    ap.add_argument("--loops", default="timer,thread", help="control_loop values, side by side")
     ap.add_argument("--rates", default="100,500,1000", help="control rates (Hz)")
     ap.add_argument("--no-lockstep", action="store_true")
     args = ap.parse_args()

@@ -88,7 +88,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _experiment(args: argparse.Namespace) -> int:
     from tdavq_ros.experiments.paper import run_experiment
-    from tdavq_ros.experiments.report import load_summaries, write
+    from tdavq_ros.experiments.report import write
 
     out = Path(args.out or f"runs/{args.name}")
     if args.name == "peers":
@@ -106,13 +106,22 @@ def _experiment(args: argparse.Namespace) -> int:
             resume=args.resume,
             learners=[n.strip() for n in args.learners.split(",")] if args.learners else None,
             overrides=parse_overrides(args.set),
+            backend=args.backend,
+            address=args.address,
         )
         print(f"peers: table in {rep}")
         return 0
-    s = run_experiment(args.name, args.seeds, out, jobs=args.jobs, quick=args.quick)
-    rep = write(
-        out.parent, load_summaries(out.parent, [args.name]), s["wall_s"], args.seeds, args.quick
+    s = run_experiment(
+        args.name,
+        args.seeds,
+        out,
+        jobs=args.jobs,
+        quick=args.quick,
+        backend=args.backend,
+        address=args.address,
+        resume=args.resume,
     )
+    rep = write(out, {args.name: s}, s["wall_s"], args.seeds, args.quick, dirs={args.name: "."})
     print(
         f"{args.name}: {len(s['runs'])} runs in {s['wall_s'] / 60:.1f} min; figures in "
         f"{out}/, table in {rep}"
@@ -127,7 +136,16 @@ def _reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out or "runs/reproduce")
     t0 = time.perf_counter()
     for name in EXPERIMENTS:
-        run_experiment(name, args.seeds, out / name, jobs=args.jobs, quick=args.quick)
+        run_experiment(
+            name,
+            args.seeds,
+            out / name,
+            jobs=args.jobs,
+            quick=args.quick,
+            backend=args.backend,
+            address=args.address,
+            resume=args.resume,
+        )
     rep = write(
         out,
         load_summaries(out, list(EXPERIMENTS)),
@@ -137,6 +155,41 @@ def _reproduce(args: argparse.Namespace) -> int:
     )
     print(f"report: {rep} ({(time.perf_counter() - t0) / 60:.1f} min)")
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from tdavq_ros.experiments.sweep import parse_sets, run_sweep
+
+    out = Path(args.out or f"runs/sweep-{Path(args.task).stem}")
+    rep = run_sweep(
+        args.task,
+        parse_sets(args.set),
+        args.seeds,
+        out,
+        trials=args.trials,
+        jobs=args.jobs,
+        backend=args.backend,
+        address=args.address,
+        resume=args.resume,
+        quick=args.quick,
+    )
+    print(f"sweep: table in {rep}")
+    return 0
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where runs execute: a local process pool (default) or Ray",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="ray: a running cluster to join (default: RAY_ADDRESS, else a local Ray on 127.0.0.1)",
+    )
+    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: cores)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -205,20 +258,38 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument(
         "--resume",
         action="store_true",
-        help="peers only: keep runs already finished in --out (same trial count)",
+        help="keep runs already finished in --out (same trial count)",
     )
     e.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
-    e.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
+    _backend_args(e)
     e.add_argument("--out", default=None, help="output folder")
     e.add_argument("--quick", action="store_true", help="few trials: a smoke run")
     e.set_defaults(run=_experiment)
 
     r = sub.add_parser("reproduce", help="run every experiment and write REPORT.md")
     r.add_argument("--seeds", type=int, default=10, help="number of seeds (default: 10)")
-    r.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
+    r.add_argument("--resume", action="store_true", help="keep runs already finished in --out")
+    _backend_args(r)
     r.add_argument("--out", default=None, help="output folder")
     r.add_argument("--quick", action="store_true", help="few trials: a smoke run")
     r.set_defaults(run=_reproduce)
+
+    w = sub.add_parser("sweep", help="a grid of settings x seeds on one task: SWEEP.md")
+    w.add_argument("task", help="task parameter file or built-in task name")
+    w.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2",
+        help="a learner or run setting and its values, e.g. rho=0.01,0.2 (repeatable: the grid)",
+    )
+    w.add_argument("--seeds", type=int, default=2, help="seeds per setting (default: 2)")
+    w.add_argument("--trials", type=int, default=None, help="trials per run (default: the task's)")
+    w.add_argument("--out", default=None, help="output folder (default: runs/sweep-<task>)")
+    w.add_argument("--resume", action="store_true", help="keep runs already finished in --out")
+    w.add_argument("--quick", action="store_true", help="30 trials per run: a smoke run")
+    _backend_args(w)
+    w.set_defaults(run=_sweep)
 
     a = sub.add_parser("analyze", help="figures and a summary from a recorded rosbag")
     a.add_argument("bag", help="rosbag2 directory")

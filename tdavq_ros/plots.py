@@ -298,3 +298,35 @@ def costs(
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3, axis="x")
     _save(fig, path)
+
+
+def spread(
+    points: dict[str, tuple[Sequence[float], Sequence[float]]],
+    path: str | os.PathLike[str],
+    title: str,
+    xlabel: str,
+    ylabel: str,
+) -> None:
+    """One point per named group at its medians, with bars from min to max over its members
+    (e.g. one setting of a sweep: cells against success over seeds)."""
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
+    for k, (name, (xs, ys)) in enumerate(points.items()):
+        xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+        mx, my = np.median(xs), np.median(ys)
+        ax.errorbar(
+            mx,
+            my,
+            xerr=[[mx - xs.min()], [xs.max() - mx]],
+            yerr=[[my - ys.min()], [ys.max() - my]],
+            fmt="o",
+            color=f"C{k % 10}",
+            capsize=3,
+            label=name,
+        )
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if points:
+        ax.legend(fontsize=7, loc="best")
+    _save(fig, path)

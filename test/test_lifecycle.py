@@ -216,10 +216,10 @@ def test_bad_or_unknown_parameter_exits_2_with_its_name_and_no_traceback(tmp_pat
     assert arg.split(":=")[0] in out and "Traceback" not in out, out
 
 
-@pytest.mark.parametrize("loop", ["thread", "multi"])
-def test_the_other_control_loops_drive_trials_at_the_rate(tmp_path, loop):
-    """control_loop thread (own thread, absolute deadlines) and multi (multi-threaded
-    executor) command at the control rate and run trials to their end like the timer."""
+@pytest.mark.parametrize("loop", ["thread"])
+def test_the_other_control_loop_drives_trials_at_the_rate(tmp_path, loop):
+    """control_loop thread (own thread, absolute deadlines) commands at the control rate and
+    runs trials to their end like the timer; a parameter change from the executor meanwhile."""
     dom = new_domain()
     task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=20)
     pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",

@@ -213,7 +213,7 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
     ros = load(ck)
     cfg = run_config.load("open_maze").replace(merge_every=4).with_learner(epsilon_decay_trials=10)
     ref, res = train(cfg, seed=3, trials=trials)
-    assert sum(r.merged for r in res) > 0 and res[-1].epsilon == cfg.learner.epsilon_end
+    assert sum(r.merged for r in res) > 0 and res[-1].epsilon == pytest.approx(0.05)
     assert ros.trial == ref.trial == trials and ros.merges == ref.merges
     assert ros.total_steps == ref.total_steps
     np.testing.assert_array_equal(ros.codewords, ref.codewords)

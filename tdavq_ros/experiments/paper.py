@@ -11,7 +11,6 @@ import json
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ import numpy as np
 
 from tdavq_ros import plots
 from tdavq_ros.core import FAITHFUL, load
+from tdavq_ros.experiments.backend import Run, execute
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import greedy_rollout, train
 from tdavq_ros.training.trial_log import read_metrics
@@ -146,18 +146,25 @@ def summarize(cfg: run_config.RunConfig, res: list, agent: Any, wall: float) -> 
     }
 
 
-def run_one(exp_name: str, vi: int, seed: int, out: str, quick: bool) -> dict[str, Any]:
-    """One (variant, seed) run in a worker process."""
+def run_one(
+    exp_name: str, vi: int, seed: int, out: str, quick: bool, resume: bool = False
+) -> dict[str, Any]:
+    """One (variant, seed) run on a worker; with ``resume`` a finished run of the same trial
+    count is read back from its ``summary.json`` instead."""
     exp = EXPERIMENTS[exp_name]
     v = exp.variants[vi]
     cfg = v.config(quick)
     d = Path(out) / v.name / f"seed{seed}"
+    if resume and (d / "summary.json").exists():
+        old = json.loads((d / "summary.json").read_text())
+        if old.get("trials") == cfg.trials:
+            return {**old, "resumed": True}
     t0 = time.perf_counter()
     world = cfg.make_world()
     try:
         agent, res = train(cfg, seed=seed, out=d, world=world, save_every=max(cfg.trials // 10, 1))
         summary = summarize(cfg, res, agent, time.perf_counter() - t0)
-        summary.update(_maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
+        summary.update(maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
         if exp.after:
             summary.update(exp.after(cfg, agent, world, d, seed, quick))
     finally:
@@ -168,7 +175,7 @@ def run_one(exp_name: str, vi: int, seed: int, out: str, quick: bool) -> dict[st
     return summary
 
 
-def _maze_extras(cfg, agent, world) -> dict[str, Any]:
+def maze_extras(cfg, agent, world) -> dict[str, Any]:
     """Greedy policy from every start of the task's start region, and path lengths."""
     task = cfg.make_task()
     reached, lengths, visited = [], [], []
@@ -255,35 +262,38 @@ def run_experiment(
     jobs: int | None = None,
     quick: bool = False,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Run every (variant, seed) of an experiment, then its figures. Returns the summaries."""
+    """Run every (variant, seed) of an experiment on a backend, then its figures; returns the
+    summaries. A run that failed is listed under ``failed`` (the others are kept)."""
     if name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {name!r} (known: {', '.join(EXPERIMENTS)})")
     exp = EXPERIMENTS[name]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = jobs or os.cpu_count() or 1
-    tasks = [(vi, s) for vi in range(len(exp.variants)) for s in range(seeds)]
-    results: list[dict[str, Any]] = []
+    runs = [
+        Run(
+            f"{exp.variants[vi].name} seed {s}",
+            run_one,
+            (name, vi, s, str(out), quick, resume),
+            cost=_cost(exp.variants[vi], quick),
+        )
+        for vi in range(len(exp.variants))
+        for s in range(seeds)
+    ]
     t0 = time.perf_counter()
-    bar = None
-    if progress:
-        from tdavq_ros.training.progress import Progress
-
-        bar = Progress(len(tasks), f"{name}")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-        futs = {pool.submit(run_one, name, vi, s, str(out), quick): (vi, s) for vi, s in tasks}
-        for f in as_completed(futs):
-            r = f.result()
-            results.append(r)
-            if bar:
-                bar.update(
-                    len(results),
-                    f"{r['variant']} seed {r['seed']}: success "
-                    f"{r['success_last100']:.0%}, {r['cells']} cells",
-                    force=True,
-                )
-    results.sort(key=lambda r: (r["variant"], r["seed"]))
+    done = execute(
+        runs,
+        backend,
+        jobs,
+        address,
+        label=name,
+        progress=progress,
+        describe=lambda r: f"success {r['success_last100']:.0%}, {r['cells']} cells",
+    )
+    results = sorted((r for r in done if "error" not in r), key=lambda r: (r["variant"], r["seed"]))
     summary = {
         "experiment": name,
         "title": exp.title,
@@ -291,10 +301,17 @@ def run_experiment(
         "quick": quick,
         "wall_s": time.perf_counter() - t0,
         "runs": results,
+        "failed": [r for r in done if "error" in r],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     figures(name, out, results, quick)
     return summary
+
+
+def _cost(v: Variant, quick: bool) -> float:
+    """Trials times the step limit, and a grid that never learns pays all of it."""
+    cfg = v.config(quick)
+    return cfg.trials * cfg.max_steps * (5.0 if cfg.learner_kind == "grid" else 1.0)
 
 
 def figures(name: str, out: Path, results: list[dict[str, Any]], quick: bool) -> list[Path]:

@@ -15,12 +15,12 @@ import json
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tdavq_ros.experiments.backend import Run, execute
 from tdavq_ros.experiments.paper import summarize
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import train
@@ -242,10 +242,11 @@ def run_peers(
     resume: bool = False,
     learners: list[str] | None = None,
     overrides: dict[str, float] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Path:
-    """Every (task, learner, seed) in a process pool, the longest runs first; PEERS.md.
-
-    ``learners`` picks some of the learners by name (default: all of them)."""
+    """Every (task, learner, seed) on a backend (experiments.backend), the longest runs first;
+    PEERS.md. ``learners`` picks some of the learners by name (default: all of them)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = tasks or list(TASKS)
@@ -273,21 +274,21 @@ def run_peers(
         if p.name in chosen
         for s in range(seeds)
     ]
-    jobs_list.sort(key=cost, reverse=True)
     t0 = time.perf_counter()
-    results = []
-    from tdavq_ros.training.progress import Progress
-
-    bar = Progress(len(jobs_list), "peers")
-    with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        futs = [
-            pool.submit(run_peer, t, pi, s, str(out), budgets[t], dqn_share, resume, overrides)
-            for t, pi, s in jobs_list
-        ]
-        for f in as_completed(futs):
-            r = f.result()
-            results.append(r)
-            bar.update(len(results), f"{r['task']} {r['peer']} seed {r['seed']}", force=True)
+    runs = [
+        Run(
+            f"{t} {lineup[t][pi].name} seed {s}",
+            run_peer,
+            (t, pi, s, str(out), budgets[t], dqn_share, resume, overrides),
+            cost=cost((t, pi, s)),
+        )
+        for t, pi, s in jobs_list
+    ]
+    done = execute(runs, backend, jobs, address, label="peers")
+    results = [r for r in done if "error" not in r]
+    for r in done:
+        if "error" in r:
+            print(f"peers: {r['run']} failed: {r['error']}")
     wall = time.perf_counter() - t0
     (out / "peers.json").write_text(json.dumps(results, indent=1))
     return write_report(out, tasks, results, wall, seeds, quick, budgets, dqn_share, overrides)

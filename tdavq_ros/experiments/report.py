@@ -219,9 +219,16 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
 
 
 def write(
-    out: Path, summaries: dict[str, dict[str, Any]], wall_s: float, seeds: int, quick: bool
+    out: Path,
+    summaries: dict[str, dict[str, Any]],
+    wall_s: float,
+    seeds: int,
+    quick: bool,
+    dirs: dict[str, str] | None = None,
 ) -> Path:
-    """Write REPORT.md with the table and the figures beside it."""
+    """Write ``out/REPORT.md`` with the table and the figures beside it; ``dirs`` says where
+    each experiment's files are, relative to ``out`` (default: ``out/<name>``)."""
+    dirs = {n: (dirs or {}).get(n, n) for n in summaries}
     mode = " (quick mode: fewer trials, numbers not comparable)" if quick else ""
     lines = [
         "# TD-AVQ reproduction report",
@@ -236,14 +243,16 @@ def write(
         lines.append(f"| {claim} | {paper} | {ours} | {verdict} |")
     lines += ["", "## Figures", ""]
     for name in summaries:
-        for png in sorted((out / name).glob("*.png")):
-            lines.append(f"![{name}: {png.stem}]({name}/{png.name})")
+        rel = "" if dirs[name] == "." else f"{dirs[name]}/"
+        for png in sorted((out / dirs[name]).glob("*.png")):
+            lines.append(f"![{name}: {png.stem}]({rel}{png.name})")
     lines += ["", "## Where ours differs, and why", ""] + [f"- {n}" for n in notes(summaries)]
     lines += ["", "## Per experiment", ""]
     for name, s in summaries.items():
         lines.append(
             f"- **{s['title']}** ({name}): {len(s['runs'])} runs, "
-            f"{s['wall_s'] / 60:.1f} min; per-seed numbers in `{name}/summary.json`."
+            f"{s['wall_s'] / 60:.1f} min; per-seed numbers in "
+            f"`{'' if dirs[name] == '.' else dirs[name] + '/'}summary.json`."
         )
     path = out / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")

@@ -24,7 +24,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
@@ -69,8 +69,6 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
         self._loop: threading.Thread | None = None
         self._loop_stop = threading.Event()
         self.control_loop = self.get_parameter("control_loop").value
-        if self.control_loop == "multi":
-            self.preferred_executor = "multi"  # ros_io.run_node spins it on a MultiThreadedExecutor
         if self.get_parameter("autostart").value:
             if self.trigger_configure() != OK_:
                 raise ValueError(self.configure_error)  # for `ros2 run`: the message, exit 2
@@ -208,7 +206,6 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
         keep(self.cmd_pub)
         odom = self.p["pose_type"] == "odometry"
-        inputs = ReentrantCallbackGroup() if self.control_loop == "multi" else None
         subs = {
             "pose": (Odometry, ros_io.odometry_xy) if odom else (PoseStamped, ros_io.pose_xy),
             "wrench": (WrenchStamped, ros_io.wrench_planar),
@@ -223,7 +220,6 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
                     self._on_input(name, conv),
                     qos,
                     event_callbacks=ros_io.warn_only_sub(log, name),
-                    callback_group=inputs,
                 )
             )
         quiet = ros_io.quiet_pub

@@ -1,13 +1,14 @@
-"""The planner's control loop, three ways (``control_loop``), its tick statistics, and the
+"""The planner's control loop, two ways (``control_loop``), its tick statistics, and the
 silence watchdog (a silent input stops the robot and aborts the running trial).
 
 - ``timer`` (default): an executor timer at ``control_rate``.
 - ``thread``: a thread of its own ticks at absolute deadlines, reading the latest inputs under
   the node's lock and publishing from that thread, while the executor only receives.
-- ``multi``: the timer in its own callback group on a two-thread MultiThreadedExecutor.
 
-All three were measured side by side (``bench/bench_ros.py``, README: Speed); ``timer`` won
-here: the other two pay for the GIL between threads. A mixin of the ``Planner`` node.
+Measured side by side (``bench/bench_ros.py``, README: Speed), ``timer`` won here: the thread
+pays for the GIL it shares with the executor. A third way, the timer in its own callback group
+on rclpy's MultiThreadedExecutor, was measured too and removed: 230 Hz of 1000, and at 50 Hz its
+inputs starved for longer than ``input_timeout``. A mixin of the ``Planner`` node.
 """
 
 from __future__ import annotations
@@ -15,8 +16,6 @@ from __future__ import annotations
 import threading
 import time
 from typing import Any
-
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from tdavq_ros.training.trainer import Phase
 
@@ -47,11 +46,10 @@ class PlannerLoop:
         self.ticks += 1
 
     def _control_timer(self) -> Any:
-        """The real-time tick for control_loop timer / multi (thread: started on activate)."""
+        """The real-time tick for control_loop timer (thread: started on activate)."""
         if self.control_loop == "thread":
             return None
-        group = MutuallyExclusiveCallbackGroup() if self.control_loop == "multi" else None
-        return self.create_timer(self.period, self._guarded(self._tick), callback_group=group)
+        return self.create_timer(self.period, self._guarded(self._tick))
 
     def _stop_loop(self) -> None:
         if self._loop is not None:

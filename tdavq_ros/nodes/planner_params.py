@@ -20,7 +20,7 @@ from tdavq_ros.training.run_config import RunConfig, config_dir, read_params
 from tdavq_ros.training.tasks import TaskParams
 
 RESET_MODES = ("service", "operator", "none")
-LOOPS = ("thread", "timer", "multi")
+LOOPS = ("timer", "thread")
 
 #: Node-level parameters: name -> (default, description, lo, hi)
 NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
@@ -34,9 +34,8 @@ NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
     "control_rate": (10.0, "control loop rate (Hz): one learner step per tick", 0.1, 10000.0),
     "control_loop": (
         "timer",
-        "real time: timer (an executor timer; the fastest measured here), thread (its own "
-        "thread with absolute deadlines; the executor only receives) or multi (a timer in its "
-        "own callback group on a multi-threaded executor); README: Speed",
+        "real time: timer (an executor timer; the faster measured here) or thread (its own "
+        "thread with absolute deadlines; the executor only receives); README: Speed",
         None,
         None,
     ),

@@ -202,12 +202,7 @@ def run_node(make: Any, label: str, args: list[str] | None = None, on_exit: Any 
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())  # as Ctrl-C does
     code = 0
     try:
-        if getattr(node, "preferred_executor", None) == "multi":
-            from rclpy.executors import MultiThreadedExecutor
-
-            rclpy.spin(node, executor=MultiThreadedExecutor(num_threads=2))
-        else:
-            rclpy.spin(node)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as e:
