@@ -236,3 +236,41 @@ def test_the_other_control_loop_drives_trials_at_the_rate(tmp_path, loop):
             assert r.successful
     finally:
         pl.stop()
+
+
+def test_every_node_parameter_is_known_to_the_task_file_reader():
+    """A task file may set the planner's own defaults; the headless reader must skip them."""
+    from tdavq_ros.nodes.planner_params import NODE_PARAMS
+    from tdavq_ros.training.run_config import PLANNER_ONLY
+
+    assert set(NODE_PARAMS) <= PLANNER_ONLY, set(NODE_PARAMS) - PLANNER_ONLY
+
+
+def test_real_time_steps_only_on_new_observations(tmp_path):
+    """A driver that publishes its pose at 10 Hz to a 50 Hz planner: with fresh_only (the
+    default) a step waits for a new pose, so a trial of 8 steps lasts about 8 poses (0.8 s);
+    with fresh_only false every tick is a step on a possibly repeated pose (0.16 s a trial)."""
+    import itertools
+    import time
+
+    gaps = {}
+    for fresh in (True, False):
+        dom = new_domain()
+        task = box_task(tmp_path / f"box{fresh}.yaml", rate=50.0, max_steps=8)
+        pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                               f"fresh_only:={str(fresh).lower()}"], dom,
+                   tmp_path / f"planner{fresh}.log")  # fmt: skip
+        try:
+            with probe_node(dom, "driver") as (node, ex):
+                drv = StandInDriver(node)
+                drv.timer.cancel()
+                drv.timer = node.create_timer(0.1, drv.publish)  # 10 Hz poses
+                ends = []
+                node.create_subscription(Float64MultiArray, f"{NODE}/trial",
+                                         lambda m: ends.append(time.monotonic()),
+                                         ros_io.LOCKSTEP_QOS)  # fmt: skip
+                assert spin_until(ex, lambda: len(ends) >= 5, 60), pl.output()
+                gaps[fresh] = sorted(b - a for a, b in itertools.pairwise(ends[1:]))[1]
+        finally:
+            pl.stop()
+    assert gaps[True] >= 0.6 and gaps[False] <= 0.45, gaps

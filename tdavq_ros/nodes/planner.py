@@ -149,6 +149,8 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
         self.heard: dict[str, float] = {}  # wall-clock time of the last accepted message
         self.seq = 0  # complete observations seen (for "a new observation after the reset")
         self.need_seq = 0
+        self.stepped_seq = -1  # seq of the observation the last step used
+        self.last_u = -1
         self.rejected = self.gate.rejected
         self.silent: list[str] = []
         self.last_obs_wall = 0.0
@@ -338,12 +340,19 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
         # and the robot is still between trials): a kill then loses at most the running trial
         if ph is Phase.WAITING and (self.seq <= self.need_seq or self.trainer.saver.busy):
             ready = False
+        if ph is Phase.RUNNING and self.p["fresh_only"] and self.seq == self.stepped_seq:
+            # real time, no new observation since the last step: hold the command, learn
+            # nothing (the same pose again would read as a blocked move)
+            self._publish(self.last_u, now)
+            return
         if ready and ph in (Phase.RUNNING, Phase.WAITING):
             try:
                 u = self.trainer.observe(self._obs())
+                self.stepped_seq = self.seq
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
                 self.rejected["learner"] += 1
                 self.get_logger().warn(f"state refused: {e}", throttle_duration_sec=5.0)
+        self.last_u = u
         self._publish(u, now)
 
     def _publish(self, u: int, now: float) -> None:

@@ -40,6 +40,13 @@ NODE_PARAMS: dict[str, tuple[Any, str, float | None, float | None]] = {
         None,
     ),
     "speed": (0.0, "commanded speed (m/s); 0 = one task step per control period", 0.0, 100.0),
+    "fresh_only": (
+        True,
+        "real time: step the learner only on a new complete observation; a tick without one "
+        "holds the last command (false: step on every tick, as before)",
+        None,
+        None,
+    ),
     "max_speed": (
         0.0,
         "m/s: every command is clamped to this speed (0 = no clamp; set it on a robot)",

@@ -235,6 +235,16 @@ PLANNER_ONLY = {
     "exit_when_done",
     "snapshot_every",
     "seed",
+    "control_loop",
+    "fresh_only",
+    "max_speed",
+    "pose_type",
+    "autostart",
+    "max_future",
+    "reset_mode",
+    "reset_timeout",
+    "save_every",
+    "resume",
 }
 
 
