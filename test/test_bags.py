@@ -180,6 +180,21 @@ def _write_bag(path, with_run=True, truncate=False):
         )
         po = w.add_connection("/pose", "geometry_msgs/msg/PoseStamped", typestore=ts)
         cv = w.add_connection("/cmd_vel", "geometry_msgs/msg/TwistStamped", typestore=ts)
+        mp = w.add_connection("/map", "nav_msgs/msg/OccupancyGrid", typestore=ts)
+        grid = ts.types["nav_msgs/msg/OccupancyGrid"](
+            header=Header(stamp=Stamp(sec=1, nanosec=0), frame_id="map"),
+            info=ts.types["nav_msgs/msg/MapMetaData"](
+                map_load_time=Stamp(sec=1, nanosec=0),
+                resolution=0.25,
+                width=6,
+                height=4,
+                origin=P(
+                    position=Pt(x=-0.5, y=-0.5, z=0.0), orientation=Qn(x=0.0, y=0.0, z=0.0, w=1.0)
+                ),
+            ),
+            data=np.array([100] * 6 + [0] * 12 + [100] * 6, dtype=np.int8),  # bottom, top walls
+        )
+        w.write(mp, 10**9, ts.serialize_cdr(grid, "nav_msgs/msg/OccupancyGrid"))
         t = 10**9
         for k in range(1, 121):
             for s in range(5):
@@ -237,6 +252,11 @@ def test_analyze_a_bag_written_by_rosbags_not_by_our_recorder(tmp_path):
     summary = (out / "summary.md").read_text()
     assert "trials: 120" in summary and "success over the last 100 trials: 100%" in summary
     assert "3 codewords" in summary and "tick period: p50 10.000 ms" in summary
+    from tdavq_ros.bags.analysis import read_bag
+
+    occ, x0, y0, res = read_bag(bag).occupancy  # the world recorded from the sim's map topic
+    assert occ.shape == (4, 6) and (x0, y0, res) == (-0.5, -0.5, 0.25)
+    assert occ[0].all() and occ[3].all() and not occ[1:3].any()
 
 
 def test_analyze_clear_errors(tmp_path):

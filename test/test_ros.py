@@ -218,3 +218,34 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
     assert ros.total_steps == ref.total_steps
     np.testing.assert_array_equal(ros.codewords, ref.codewords)
     np.testing.assert_array_equal(ros.q, ref.q)
+
+
+def test_sim_publishes_its_world_once_latched(tmp_path):
+    """A late subscriber still gets the maze as nav_msgs/OccupancyGrid, in metres, with the
+    walls where the world has them."""
+    from nav_msgs.msg import OccupancyGrid
+
+    from sim_bridge.worlds import from_param_file
+
+    dom = new_domain()
+    sim = start("sim", [], dom, tmp_path / "sim.log")
+    try:
+        time.sleep(2.0)  # subscribe after it was published
+        with probe_node(dom) as (node, ex):
+            got = []
+            node.create_subscription(OccupancyGrid, "map", got.append, ros_io.LATCHED_QOS)
+            assert spin_until(ex, lambda: got, 20), sim.output()
+    finally:
+        sim.stop()
+    world = from_param_file(str(run_config.config_dir() / "open_maze.yaml"))
+    try:
+        occ, x0, y0, res = world.occupancy()
+        unit = world.unit
+    finally:
+        world.close()
+    m = got[0]
+    assert (m.info.height, m.info.width) == occ.shape and m.header.frame_id == "map"
+    assert m.info.resolution == pytest.approx(res * unit)
+    assert m.info.origin.position.x == pytest.approx(x0 * unit)
+    np.testing.assert_array_equal(np.array(m.data).reshape(occ.shape) == 100, occ)
+    assert occ.any() and not occ.all()
