@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo test lint format bench clean
+.PHONY: venv demo test lint format bench mutation clean
 
 $(STAMP): setup.py setup.cfg requirements.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,5 +32,12 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_core.py
 
+# mutation testing of the learning core (slow: not part of `make test`); prints the score
+mutation: $(STAMP)
+	$(BIN)/python -m pip install -q "mutmut==3.8.*"
+	rm -rf mutants
+	$(BIN)/mutmut run > mutants.log 2>&1 || true
+	$(BIN)/python bench/mutation_score.py
+
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) build install log *.egg-info mutants mutants.log

@@ -235,3 +235,11 @@ def test_save_load_is_identical_and_behaves_identically(tmp_path_factory, seed, 
     r2.bit_generator.state = rng.bit_generator.state  # the same world inputs for both
     assert _drive(a, rng, 40) == _drive(b, r2, 40)
     np.testing.assert_allclose(a.q, b.q, rtol=1e-12, atol=1e-12)
+
+
+def test_a_codeword_between_two_equally_near_ones_has_no_unique_neighbour():
+    """Three codewords at 0, 1, 2: the middle one's nearest is a tie, so it pairs with nobody
+    (Fig. 3's strict inequality); the outer ones pair with it (worked by hand)."""
+    cw = np.array([[0.0], [1.0], [2.0]])
+    q = np.zeros((3, 2))
+    assert merge_candidates(cw, q, LearnerConfig(dim=1, n_actions=2, rho=1.0)) == [(0, 1), (2, 1)]

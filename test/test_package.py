@@ -47,6 +47,7 @@ def test_colcon_build_installs_executables_index_and_share(tmp_path):
         "*.egg-info",
         ".pytest_cache",
         ".hypothesis",
+        "mutants",
     )
     shutil.copytree(ROOT, src, ignore=ignore)
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
