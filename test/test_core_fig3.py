@@ -110,6 +110,24 @@ def test_literal_terminal_loses_goal_inside_cell_td_rule_keeps_it():
     assert td.q[0, 0] == pytest.approx(0.5 * 5.0)
 
 
+def test_terminal_td_target_is_the_reward_accumulated_in_the_cell():
+    """In one cell: a step of -0.1 (no bump: nothing learnt, acc = -0.1), then the goal with
+    1.0. td rule: target acc + g = 0.9, no bootstrap; Q(c1, N) = 0 + 0.5 * 0.9 * 1 = 0.45
+    (alpha 0.5, trace 1). Two steps counted in the trial; ``last`` would use 1.0 -> 0.5."""
+    a = TDAVQ(LearnerConfig(**{**HAND, "chi": 10.0}), seed=0)
+    a.start_trial([0.0, 0.0])
+    assert a.step(-0.1, [0.3, 0.0]) == 0 and a.q[0, 0] == 0.0
+    assert a.acc_reward == pytest.approx(-0.1) and a.trial_steps == 1
+    assert a.step(1.0, [0.5, 0.0], terminal=True) == -1
+    assert a.q[0, 0] == pytest.approx(0.45) and a.trial_steps == 2 and a.total_steps == 2
+    assert a.acc_reward == 0.0 and not a.in_trial
+    b = TDAVQ(LearnerConfig(**{**HAND, "chi": 10.0, "td_reward": "last"}), seed=0)
+    b.start_trial([0.0, 0.0])
+    b.step(-0.1, [0.3, 0.0])
+    b.step(1.0, [0.5, 0.0], terminal=True)
+    assert b.q[0, 0] == pytest.approx(0.5)
+
+
 def test_delta_strict_versus_inclusive():
     for test, cells in (("strict", 1), ("inclusive", 2)):
         a = TDAVQ(LearnerConfig(**{**HAND, "delta_test": test}), seed=0)
