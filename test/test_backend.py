@@ -124,3 +124,31 @@ def test_experiment_writes_only_under_its_out(tmp_path):
     assert (out / "REPORT.md").exists() and not (tmp_path / "a" / "REPORT.md").exists()
     text = (out / "REPORT.md").read_text()
     assert "](fig7_cells.png)" in text  # links relative to the report, into the same folder
+
+
+def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path):
+    """SIGINT to `tdavq sweep` mid-way: it stops (exit 130) leaving the finished runs on disk;
+    `--resume` then reads those back and runs only the others."""
+    import json
+    import signal
+    import time
+
+    out = tmp_path / "sw"
+    cmd = [str(BIN / "tdavq"), "sweep", "open_maze", "--set", "rho=0.01,0.05,0.1,0.2",
+           "--seeds", "2", "--trials", "800", "--jobs", "2", "--out", str(out)]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and not list(out.glob("*/seed*/summary.json")):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(60) == 130
+    assert "interrupted" in p.stderr.read()
+    finished = {f.parent for f in out.glob("*/seed*/summary.json")}
+    time.sleep(3.0)  # nothing goes on after the command has stopped
+    assert {f.parent for f in out.glob("*/seed*/summary.json")} == finished
+    assert 1 <= len(finished) < 8 and not (out / "SWEEP.md").exists()
+    r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "sweep.json").read_text())
+    assert len(rows) == 8 and not [x for x in rows if "error" in x]
+    assert sum(bool(x.get("resumed")) for x in rows) == len(finished)

@@ -90,6 +90,10 @@ def _local(runs: list[Run], workers: int, finished: Callable) -> None:
             except Exception as e:  # the run raised on its worker: report it, go on
                 finished(run, _error(run, e))
     except KeyboardInterrupt:
+        # stop the runs in flight too (their summary.json is written only at their end, so
+        # --resume runs them again), then drop the queued ones
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
