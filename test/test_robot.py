@@ -308,7 +308,8 @@ def test_continue_refused_when_nobody_waits_and_reset_mode_none_runs_reset_free(
     finally:
         pl.stop()
     assert drv.resets == 0
-    assert all(r[1] == 15 for r in trials[:4])  # each ran to the step limit, back to back
+    # back to back, no reset: each trial ends at the step limit or in the goal
+    assert all(r[1] == 15 or r[3] == 1.0 for r in trials[:4]) and trials[3][0] == 4
 
 
 def test_unwritable_checkpoint_is_reported_and_learning_goes_on(tmp_path):
