@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from tdavq_ros.training.progress import Progress
@@ -31,7 +31,6 @@ class Run:
     fn: Callable[..., dict[str, Any]]
     args: tuple = ()
     cost: float = 1.0  # a rough relative cost: the longest runs start first
-    kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 def execute(
@@ -82,7 +81,7 @@ def _local(runs: list[Run], workers: int, finished: Callable) -> None:
     ctx = multiprocessing.get_context("forkserver")
     pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=ctx)
     try:
-        futs = {pool.submit(r.fn, *r.args, **r.kwargs): r for r in runs}
+        futs = {pool.submit(r.fn, *r.args): r for r in runs}
         for f in as_completed(futs):
             run = futs[f]
             try:
@@ -134,7 +133,7 @@ def _ray(runs: list[Run], workers: int, address: str | None, finished: Callable)
         pending = {}
         for r in runs:
             fn = remote.setdefault(r.fn, ray.remote(num_cpus=1, max_retries=0)(r.fn))
-            pending[fn.remote(*r.args, **r.kwargs)] = r
+            pending[fn.remote(*r.args)] = r
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)

@@ -20,11 +20,10 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.core import FAITHFUL, load
 from tdavq_ros.experiments.backend import Run, execute
+from tdavq_ros.experiments.runs import describe, finished_run, train_run
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import greedy_rollout, train
 from tdavq_ros.training.trial_log import read_metrics
-
-SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
 
 
 @dataclass
@@ -122,30 +121,6 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 
 
-def summarize(cfg: run_config.RunConfig, res: list, agent: Any, wall: float) -> dict[str, Any]:
-    """Per-seed numbers from the per-trial results."""
-    ok = np.array([r.success for r in res], dtype=float)
-    steps = np.array([r.steps for r in res], dtype=float)
-    cells = np.array([r.cells for r in res])
-    last = ok[-100:]
-    win = np.convolve(ok, np.ones(100), "valid") / 100 if len(ok) >= 100 else np.zeros(0)
-    first90 = int(np.argmax(win >= SOLVED)) + 100 if (win >= SOLVED).any() else -1
-    succ_last = steps[-100:][last > 0]
-    return {
-        "trials": len(res),
-        "success_last100": float(last.mean()) if len(last) else 0.0,
-        "solved": bool(len(last) and last.mean() >= SOLVED),
-        "first_success": int(np.argmax(ok)) + 1 if ok.any() else -1,
-        "trial_90pct": first90,
-        "successes": int(ok.sum()),
-        "final_steps": float(np.median(succ_last)) if len(succ_last) else float("nan"),
-        "cells": int(agent.n_cells),
-        "max_cells": int(cells.max()) if len(cells) else 0,
-        "total_steps": int(steps.sum()),
-        "wall_s": wall,
-    }
-
-
 def run_one(
     exp_name: str, vi: int, seed: int, out: str, quick: bool, resume: bool = False
 ) -> dict[str, Any]:
@@ -155,44 +130,15 @@ def run_one(
     v = exp.variants[vi]
     cfg = v.config(quick)
     d = Path(out) / v.name / f"seed{seed}"
-    if resume and (d / "summary.json").exists():
-        old = json.loads((d / "summary.json").read_text())
-        if old.get("trials") == cfg.trials:
-            return {**old, "resumed": True}
-    t0 = time.perf_counter()
-    world = cfg.make_world()
-    try:
-        agent, res = train(cfg, seed=seed, out=d, world=world, save_every=max(cfg.trials // 10, 1))
-        summary = summarize(cfg, res, agent, time.perf_counter() - t0)
-        summary.update(maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
-        if exp.after:
-            summary.update(exp.after(cfg, agent, world, d, seed, quick))
-    finally:
-        world.close()
-    summary["wall_s"] = time.perf_counter() - t0
+    if resume and (old := finished_run(d, trials=cfg.trials)):
+        return old
+    after = exp.after
+    summary = train_run(
+        cfg, seed, d, (lambda c, a, w, dd: after(c, a, w, dd, seed, quick)) if after else None
+    )
     summary.update(variant=v.name, seed=seed, task=v.task, learner_kind=cfg.learner_kind)
     (d / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
-
-
-def maze_extras(cfg, agent, world) -> dict[str, Any]:
-    """Greedy policy from every start of the task's start region, and path lengths."""
-    task = cfg.make_task()
-    reached, lengths, visited = [], [], []
-    for st in world.starts:
-        ok, n, path = greedy_rollout(
-            world, task, agent, max_steps=4 * len(world.starts) + 200, options={"start": st}
-        )
-        reached.append(ok)
-        if ok:
-            lengths.append(n / max(world.shortest_path(st), 1))
-            visited.append(len({agent.cell_of(p) for p in path}))
-    return {
-        "greedy_reach": float(np.mean(reached)),
-        "greedy_stretch": float(np.median(lengths)) if lengths else float("nan"),
-        "cells_on_path": float(np.median(visited)) if visited else float("nan"),
-        "lattice_states": len(world._lattice_in((0.0, 0.0, world.width, world.height))),
-    }
 
 
 def _fig5_extension(cfg, agent, world, d: Path, seed: int, quick: bool) -> dict[str, Any]:
@@ -291,7 +237,7 @@ def run_experiment(
         address,
         label=name,
         progress=progress,
-        describe=lambda r: f"success {r['success_last100']:.0%}, {r['cells']} cells",
+        describe=describe,
     )
     results = sorted((r for r in done if "error" not in r), key=lambda r: (r["variant"], r["seed"]))
     summary = {

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from tdavq_ros.experiments.backend import Run, execute
-from tdavq_ros.experiments.paper import summarize
+from tdavq_ros.experiments.runs import summarize
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import train
 from tdavq_ros.training.trial_log import TrialResult

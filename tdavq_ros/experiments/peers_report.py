@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from tdavq_ros import plots
-from tdavq_ros.experiments.paper import SOLVED
+from tdavq_ros.experiments.runs import SOLVED
 
 from .peers_lineup import DQN_SHARE, peer_dir, peers_for, task_config
 

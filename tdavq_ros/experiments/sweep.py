@@ -26,9 +26,8 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.core import CHOICES, LearnerConfig
 from tdavq_ros.experiments.backend import Run, execute
-from tdavq_ros.experiments.paper import maze_extras, summarize
+from tdavq_ros.experiments.runs import describe, finished_run, train_run
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import train
 
 RUN_KEYS = ("merge_every", "max_steps")
 LEARNER_KEYS = {
@@ -89,20 +88,10 @@ def run_setting(
     """One (setting, seed) run on a worker; its summary.json beside its log and checkpoint."""
     cfg = sweep_config(task, setting, trials)
     d = Path(out) / (label(setting) or "defaults") / f"seed{seed}"
-    if resume and (d / "summary.json").exists():
-        old = json.loads((d / "summary.json").read_text())
-        if old.get("trials") == cfg.trials and old.get("setting") == setting:
-            return {**old, "resumed": True}
-    t0 = time.perf_counter()
-    world = cfg.make_world()
-    try:
-        agent, res = train(cfg, seed=seed, out=d, world=world, save_every=max(cfg.trials // 10, 1))
-        s = summarize(cfg, res, agent, 0.0)
-        if cfg.task.kind == "maze":
-            s.update(maze_extras(cfg, agent, world))
-    finally:
-        world.close()
-    s.update(setting=setting, label=label(setting), seed=seed, wall_s=time.perf_counter() - t0)
+    if resume and (old := finished_run(d, trials=cfg.trials, setting=setting)):
+        return old
+    s = train_run(cfg, seed, d)
+    s.update(setting=setting, label=label(setting), seed=seed)
     (d / "summary.json").write_text(json.dumps(s, indent=1))
     return s
 
@@ -144,7 +133,7 @@ def run_sweep(
         jobs,
         address,
         label="sweep",
-        describe=lambda r: f"success {r['success_last100']:.0%}, {r['cells']} cells",
+        describe=describe,
     )
     wall = time.perf_counter() - t0
     ok = [r for r in done if "error" not in r]

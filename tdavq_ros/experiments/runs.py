@@ -1,0 +1,101 @@
+"""One run of an experiment, a sweep or the peers: train it, summarize it, read it back.
+
+Shared by every multi-run command: a run trains into its own folder (``metrics.csv``,
+``checkpoint.npz``), its summary is a small dict of per-seed numbers (written as
+``summary.json`` by the caller), and ``--resume`` reads a finished one back.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tdavq_ros.training import run_config
+from tdavq_ros.training.runner import greedy_rollout, train
+
+SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
+
+
+def summarize(cfg: run_config.RunConfig, res: list, agent: Any, wall: float) -> dict[str, Any]:
+    """Per-seed numbers from the per-trial results."""
+    ok = np.array([r.success for r in res], dtype=float)
+    steps = np.array([r.steps for r in res], dtype=float)
+    cells = np.array([r.cells for r in res])
+    last = ok[-100:]
+    win = np.convolve(ok, np.ones(100), "valid") / 100 if len(ok) >= 100 else np.zeros(0)
+    first90 = int(np.argmax(win >= SOLVED)) + 100 if (win >= SOLVED).any() else -1
+    succ_last = steps[-100:][last > 0]
+    return {
+        "trials": len(res),
+        "success_last100": float(last.mean()) if len(last) else 0.0,
+        "solved": bool(len(last) and last.mean() >= SOLVED),
+        "first_success": int(np.argmax(ok)) + 1 if ok.any() else -1,
+        "trial_90pct": first90,
+        "successes": int(ok.sum()),
+        "final_steps": float(np.median(succ_last)) if len(succ_last) else float("nan"),
+        "cells": int(agent.n_cells),
+        "max_cells": int(cells.max()) if len(cells) else 0,
+        "total_steps": int(steps.sum()),
+        "wall_s": wall,
+    }
+
+
+def maze_extras(cfg, agent, world) -> dict[str, Any]:
+    """Greedy policy from every start of the task's start region, and path lengths."""
+    task = cfg.make_task()
+    reached, lengths, visited = [], [], []
+    for st in world.starts:
+        ok, n, path = greedy_rollout(
+            world, task, agent, max_steps=4 * len(world.starts) + 200, options={"start": st}
+        )
+        reached.append(ok)
+        if ok:
+            lengths.append(n / max(world.shortest_path(st), 1))
+            visited.append(len({agent.cell_of(p) for p in path}))
+    return {
+        "greedy_reach": float(np.mean(reached)),
+        "greedy_stretch": float(np.median(lengths)) if lengths else float("nan"),
+        "cells_on_path": float(np.median(visited)) if visited else float("nan"),
+        "lattice_states": len(world._lattice_in((0.0, 0.0, world.width, world.height))),
+    }
+
+
+def finished_run(d: Path, **same: Any) -> dict[str, Any] | None:
+    """The summary.json of a run already finished in ``d`` with the same values of ``same``
+    (its trial count, its setting), marked ``resumed``; None when there is none."""
+    f = d / "summary.json"
+    if not f.exists():
+        return None
+    old = json.loads(f.read_text())
+    if any(old.get(k) != v for k, v in same.items()):
+        return None
+    return {**old, "resumed": True}
+
+
+def train_run(
+    cfg: run_config.RunConfig, seed: int, d: Path, after: Callable[..., dict] | None = None
+) -> dict[str, Any]:
+    """Train one run into ``d`` (a checkpoint every tenth of it) and summarize it: the per-trial
+    numbers, the greedy policy on a maze, and ``after(cfg, agent, world, d)``'s extras."""
+    t0 = time.perf_counter()
+    world = cfg.make_world()
+    try:
+        agent, res = train(cfg, seed=seed, out=d, world=world, save_every=max(cfg.trials // 10, 1))
+        summary = summarize(cfg, res, agent, 0.0)
+        summary.update(maze_extras(cfg, agent, world) if cfg.task.kind == "maze" else {})
+        if after:
+            summary.update(after(cfg, agent, world, d))
+    finally:
+        world.close()
+    summary["wall_s"] = time.perf_counter() - t0
+    return summary
+
+
+def describe(r: dict[str, Any]) -> str:
+    """A finished run in a progress line."""
+    return f"success {r['success_last100']:.0%}, {r['cells']} cells"
