@@ -35,7 +35,7 @@ from visualization_msgs.msg import MarkerArray
 from tdavq_ros.nodes import ros_io
 from tdavq_ros.nodes.input_gate import InputGate
 from tdavq_ros.nodes.planner_loop import PlannerLoop
-from tdavq_ros.nodes.planner_params import declare, validate
+from tdavq_ros.nodes.planner_params import declare, trial_budget, validate
 from tdavq_ros.nodes.planner_services import PlannerServices
 from tdavq_ros.nodes.planner_trials import PlannerTrials
 from tdavq_ros.training.session import npz_path, open_trainer
@@ -151,7 +151,6 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
         self.need_seq = 0
         self.stepped_seq = -1  # seq of the observation the last step used
         self.last_u = -1
-        self.rejected = self.gate.rejected
         self.silent: list[str] = []
         self.last_obs_wall = 0.0
         # faults, resets, services
@@ -186,7 +185,7 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
             resume=p["resume"],
             checkpoint=p["checkpoint"],
             seed=p["seed"],
-            max_trials={0: cfg.trials, -1: 0}.get(p["max_trials"], p["max_trials"]),
+            max_trials=trial_budget(p["max_trials"], cfg),
             save_every=p["save_every"],
             on_error=self._on_save_error,
             info=log.info,
@@ -350,7 +349,7 @@ class Planner(PlannerLoop, PlannerTrials, PlannerServices, LifecycleNode):
                 u = self.trainer.observe(self._obs())
                 self.stepped_seq = self.seq
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
-                self.rejected["learner"] += 1
+                self.gate.rejected["learner"] += 1
                 self.get_logger().warn(f"state refused: {e}", throttle_duration_sec=5.0)
         self.last_u = u
         self._publish(u, now)

@@ -157,6 +157,12 @@ FILE_DOCS: dict[str, str] = {
 }
 
 
+def trial_budget(max_trials: int, cfg: RunConfig) -> int:
+    """The trainer's budget for the ``max_trials`` parameter: 0 = the task file's run.trials,
+    -1 = never stop (the trainer's 0)."""
+    return {0: cfg.trials, -1: 0}.get(max_trials, max_trials)
+
+
 def _choice_doc(key: str) -> str:
     name = key.split(".", 1)[-1]
     if key.startswith("learner.") and name in CHOICES:

@@ -10,7 +10,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
-from tdavq_ros.nodes.planner_params import DYNAMIC, check_change
+from tdavq_ros.nodes.planner_params import DYNAMIC, check_change, trial_budget
 from tdavq_ros.training.trainer import Phase
 
 
@@ -119,7 +119,7 @@ class PlannerServices:
         elif name == "speed":
             self.speed = v or self.cfg.task.step * self.cfg.task.unit / self.period
         elif name == "max_trials":
-            tr.set_budget({0: self.cfg.trials, -1: 0}.get(v, v))
+            tr.set_budget(trial_budget(v, self.cfg))
             if tr.phase is Phase.RESETTING and self.active and not self.resets.active:
                 self._begin_reset()
         elif name == "save_every":

@@ -28,8 +28,10 @@ class Autosaver:
         background: bool = False,
         on_error: Callable[[str], None] | None = None,
         before_write: Callable[[], None] | None = None,
+        saved_trial: int = -1,
     ) -> None:
-        """``before_write`` runs just before each write (in the writer): the trial log's fsync."""
+        """``before_write`` runs just before each write (in the writer): the trial log's fsync;
+        ``saved_trial``: the trial count of the checkpoint already at ``path`` (a resumed run)."""
         self.path = Path(path)
         self.background = background
         self.on_error = on_error
@@ -38,7 +40,7 @@ class Autosaver:
         self.last_error = ""  # "" after a write that succeeded
         self.written = 0
         self.last_write_s = 0.0  # duration of the last successful write
-        self.saved_trial = -1  # trial count of the newest checkpoint on disk
+        self.saved_trial = saved_trial  # trial count of the newest checkpoint on disk
         self._pending: tuple[dict[str, Any], int] | None = None
         self._cv = threading.Condition()
         self._busy = False

@@ -64,8 +64,13 @@ def open_trainer(
         log = TrialLog(log_path_for(save_path), keep=keep)
     except OSError as e:  # before any robot time is spent: refuse to start, naming the path
         raise ValueError(f"save_path {save_path}: cannot write the trial log beside it: {e}") from e
-    saver = Autosaver(save_path, background=background, on_error=on_error, before_write=log.sync)
-    saver.saved_trial = agent.trial if keep else -1
+    saver = Autosaver(
+        save_path,
+        background=background,
+        on_error=on_error,
+        before_write=log.sync,
+        saved_trial=agent.trial if keep else -1,
+    )
     return Trainer(
         agent,
         task,
