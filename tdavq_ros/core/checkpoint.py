@@ -27,6 +27,8 @@ from .tdavq import TDAVQ
 FORMAT_VERSION = 1
 _COUNTERS = ("trial", "total_steps", "trial_steps", "td_updates", "appends", "merges")
 _OPEN = ("c_t", "u_t", "acc_reward", "in_trial", "epsilon")
+# open-trial state added later: read with these defaults from older checkpoints
+_OPEN_LATER = {"acc_discounted": 0.0, "disc_pow": 1.0, "ez_u": -1, "ez_until": 0}
 
 
 class CheckpointError(ValueError):
@@ -37,7 +39,7 @@ def snapshot(learner: TDLearner, extra: dict[str, Any] | None = None) -> dict[st
     """The arrays a checkpoint holds, copied now (cheap: the learner may go on at once, and
     ``write`` can run in another thread). ``extra`` is JSON the caller keeps beside the learner
     (a trainer's run state: the world's RNG, the trial log's length, ...)."""
-    state: dict[str, Any] = {k: getattr(learner, k) for k in _COUNTERS + _OPEN}
+    state: dict[str, Any] = {k: getattr(learner, k) for k in (*_COUNTERS, *_OPEN, *_OPEN_LATER)}
     state["rng"] = learner.rng.bit_generator.state
     arrays: dict[str, np.ndarray] = {
         "format_version": np.array(FORMAT_VERSION),
@@ -161,6 +163,8 @@ def load(path: str | os.PathLike[str], expect: LearnerConfig | None = None) -> T
         learner.acc_reward = float(state["acc_reward"])
         learner.in_trial = bool(state["in_trial"])
         learner.epsilon = float(state["epsilon"])
+        for k, default in _OPEN_LATER.items():
+            setattr(learner, k, type(default)(state.get(k, default)))
         learner.rng.bit_generator.state = state["rng"]
     except (KeyError, TypeError, ValueError) as e:
         raise fail(f"bad state entry: {e}") from None

@@ -42,6 +42,18 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "tie_break": ("random", "first"),
     # Epsilon schedule over trials.
     "epsilon_schedule": ("linear", "exponential", "constant"),
+    # What the append test compares with chi (TD-AVQ only; see TDAVQ._try_append): the
+    # accumulated reward (Fig. 3), its discounted sum over the steps in the cell, or the TD
+    # error the step would have as a transition to a new cell with c_t's values.
+    "chi_signal": ("accumulated", "discounted", "td_error"),
+    # Exploration (beyond the paper): epsilon-greedy, or temporally-extended epsilon-greedy
+    # (ez-greedy; Dabney, Ostrovski and Barreto, ICLR 2021): an exploratory action is repeated
+    # for n ~ zeta(ez_mu) steps (at most ez_max), which no greedy decision interrupts.
+    "exploration": ("epsilon", "ez"),
+    # Persistence (Fig. 3): the action is held until the cell changes (or the bump rule redraws
+    # it); "none" re-decides epsilon-greedily on every step inside a cell (an ablation only:
+    # TD updates still happen on cell changes).
+    "persistence": ("cell", "none"),
 }
 
 
@@ -76,6 +88,12 @@ class LearnerConfig:
     merge_pair: str = "one_way"
     trace_reset: str = "trial"
     tie_break: str = "random"
+    chi_signal: str = "accumulated"
+    exploration: str = "epsilon"
+    persistence: str = "cell"
+    #: ez-greedy: the zeta exponent mu (p(n) ~ n^-mu, > 1) and the longest repeat (steps).
+    ez_mu: float = 2.0
+    ez_max: int = 10000
     #: A state with any scaled component beyond +-state_limit is refused with a ValueError that
     #: names it: the quantizer's squared distances then stay far from overflow (1e300 m from a
     #: glitching odometry source would make them inf, and the comparisons meaningless).
@@ -88,6 +106,7 @@ class LearnerConfig:
         _check_int(self, "dim", 1)
         _check_int(self, "n_actions", 1)
         _check_int(self, "epsilon_decay_trials", 1)
+        _check_int(self, "ez_max", 1)
         scale = tuple(float(s) for s in self.scale) if self.scale else (1.0,) * self.dim
         object.__setattr__(self, "scale", scale)
         if len(scale) != self.dim:
@@ -96,6 +115,8 @@ class LearnerConfig:
             raise ValueError(f"scale entries must be finite and > 0, got {scale}")
         for name in ("chi", "delta", "rho", "q_init", "state_limit"):
             _check_float(self, name)
+        if _check_float(self, "ez_mu") <= 1.0:
+            raise ValueError(f"ez_mu must be > 1 (a zeta distribution), got {self.ez_mu}")
         if self.state_limit <= 0:
             raise ValueError(f"state_limit must be > 0, got {self.state_limit}")
         for name in ("delta", "rho"):

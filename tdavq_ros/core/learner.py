@@ -32,6 +32,11 @@ SPARSE_FACTOR = 8  # update only the visited rows while they are under 1/SPARSE_
 SPARSE_MIN_PAIRS = 16384  # ... and only in tables this big (smaller: the dense pass is cheaper)
 
 
+def ez_duration(rng: np.random.Generator, config: LearnerConfig) -> int:
+    """ez-greedy's repeat length: n >= 1 with p(n) proportional to n^-ez_mu, capped at ez_max."""
+    return min(int(rng.zipf(config.ez_mu)), config.ez_max)
+
+
 class TDLearner:
     """The TD(lambda) machinery of Fig. 3 over some quantizer (codebook or grid)."""
 
@@ -56,7 +61,14 @@ class TDLearner:
         self.c_t = -1  # current codeword (cell) index
         self.u_t = -1  # current action
         self.acc_reward = 0.0
+        self.acc_discounted = 0.0  # sum of gamma^k g over the steps since acc_reward's reset
+        self.disc_pow = 1.0  # gamma^k for the next of those steps
         self.in_trial = False
+        # ez-greedy: the exploratory action repeats while total_steps < ez_until
+        self.ez_u = -1
+        self.ez_until = 0
+        self._ez = config.exploration == "ez"
+        self._hold = config.persistence == "cell"
         # counters
         self.trial = 0  # trials completed
         self.total_steps = 0
@@ -149,8 +161,9 @@ class TDLearner:
             self._on_first_state(xs)
         self.epsilon = self.config.epsilon(self.trial)
         self.c_t = self._quantize(xs, -1)
+        self.ez_until = 0
         self.u_t = self._policy(self.c_t)
-        self.acc_reward = 0.0
+        self._reset_acc()
         self.trial_steps = 0
         self.in_trial = True
         self._visits[self.c_t] += 1
@@ -182,22 +195,22 @@ class TDLearner:
         if terminal and cfg.terminal_rule == "td":
             # the goal's reward is never lost: a TD update with the terminal target (no
             # bootstrap), after the same-cell append test so the partition still refines there
-            self.acc_reward += g
+            self._accumulate(g)
             if c_next == c_t:
                 self._try_append(xs)
             r = self.acc_reward if cfg.td_reward == "accumulated" else g
             self._td(r - self._q[c_t, u_t], c_t, u_t)
-            self.acc_reward = 0.0
+            self._reset_acc()
             self.in_trial = False
             return -1
 
         if c_next == c_t:
-            self.acc_reward += g
+            self._accumulate(g)
             new = self._try_append(xs)
             if new >= 0:
                 # u_{t+1} was drawn for c_{t+1} = c_t before c_{t+1} := c_new
                 u_next = self._policy(c_t)
-                self.acc_reward = 0.0
+                self._reset_acc()
                 c_next = new
             elif bumped and cfg.bump_rule == "redraw":
                 u_next = self._policy(c_t)
@@ -205,14 +218,16 @@ class TDLearner:
                 u_next = self._policy(c_t)
                 r = self.acc_reward if cfg.td_reward == "accumulated" else g
                 self._td(r + cfg.gamma * self._q[c_t, u_next] - self._q[c_t, u_t], c_t, u_t)
-                self.acc_reward = 0.0
-            else:
+                self._reset_acc()
+            elif self._hold:
                 u_next = u_t
+            else:  # persistence "none" (ablation): re-decide on every step inside the cell
+                u_next = self._policy(c_t)
         else:
             u_next = self._policy(c_next)
             r = self.acc_reward + g if cfg.td_reward == "accumulated" else g
             self._td(r + cfg.gamma * self._q[c_next, u_next] - self._q[c_t, u_t], c_t, u_t)
-            self.acc_reward = 0.0
+            self._reset_acc()
 
         if c_next != c_t:
             self._visits[c_next] += 1
@@ -240,7 +255,8 @@ class TDLearner:
         self.in_trial = False
         self.c_t = -1
         self.u_t = -1
-        self.acc_reward = 0.0
+        self._reset_acc()
+        self.ez_until = 0
         self.epsilon = self.config.epsilon(self.trial)
 
     # -- internals -----------------------------------------------------------------------------
@@ -251,10 +267,26 @@ class TDLearner:
             raise ValueError(f"action {u} out of range [0, {self.config.n_actions})")
         return int(u)
 
+    def _reset_acc(self) -> None:
+        self.acc_reward = 0.0
+        self.acc_discounted = 0.0
+        self.disc_pow = 1.0
+
+    def _accumulate(self, g: float) -> None:
+        self.acc_reward += g
+        self.acc_discounted += self.disc_pow * g
+        self.disc_pow *= self.config.gamma
+
     def _policy(self, c: int) -> int:
-        """epsilon-greedy on Q(c, .)."""
+        """epsilon-greedy on Q(c, .); with ez-greedy, an exploratory action repeats."""
+        if self._ez and self.total_steps < self.ez_until:
+            return self.ez_u
         if self.epsilon > 0.0 and self.rng.random() < self.epsilon:
-            return int(self.rng.integers(self.config.n_actions))
+            u = int(self.rng.integers(self.config.n_actions))
+            if self._ez:
+                self.ez_u = u
+                self.ez_until = self.total_steps + ez_duration(self.rng, self.config)
+            return u
         row = self._q[c].tolist()
         best = max(row)
         if self.config.tie_break == "first":

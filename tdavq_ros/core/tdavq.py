@@ -68,7 +68,13 @@ class TDAVQ(TDLearner):
 
     def _try_append(self, xs: list[float]) -> int:
         cfg = self.config
-        acc = self.acc_reward
+        if cfg.chi_signal == "accumulated":
+            acc = self.acc_reward
+        elif cfg.chi_signal == "discounted":
+            acc = self.acc_discounted
+        else:  # td_error: as if x_{t+1} began a new cell holding c_t's values
+            row = self._q[self.c_t]
+            acc = self.acc_reward + cfg.gamma * float(row.max()) - float(row[self.u_t])
         if not (acc > cfg.chi if cfg.chi_test == "signed" else abs(acc) > cfg.chi):
             return -1
         d2 = self.codebook.dist2(self.c_t, xs)

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from .config import LearnerConfig
+from .learner import ez_duration
 
 TRACE_CUTOFF = 1e-8
 
@@ -90,6 +91,9 @@ class TileSarsa:
         self._zs = 1.0  # true traces = z * _zs
         self._memo: dict[tuple, np.ndarray] = {}
         self.u_t = -1
+        self.ez_u, self.ez_until = -1, 0
+        if config.persistence != "cell":
+            raise ValueError("tile coding decides on every step: persistence must stay 'cell'")
 
     @property
     def n_cells(self) -> int:
@@ -122,8 +126,16 @@ class TileSarsa:
         return self.w[f].sum(axis=0)
 
     def _policy(self, f: np.ndarray) -> int:
+        """epsilon-greedy (or ez-greedy: an exploratory action repeats, see TDLearner)."""
+        ez = self.config.exploration == "ez"
+        if ez and self.total_steps < self.ez_until:
+            return self.ez_u
         if self.epsilon > 0 and self.rng.random() < self.epsilon:
-            return int(self.rng.integers(self.config.n_actions))
+            u = int(self.rng.integers(self.config.n_actions))
+            if ez:
+                self.ez_u = u
+                self.ez_until = self.total_steps + ez_duration(self.rng, self.config)
+            return u
         q = self._q(f)
         best = np.flatnonzero(q == q.max())
         return int(best[0]) if len(best) == 1 else int(best[self.rng.integers(len(best))])
@@ -136,6 +148,7 @@ class TileSarsa:
         self._f = self._features(x0)
         self._touched[self._f] = True
         self.epsilon = self.config.epsilon(self.trial)
+        self.ez_until = 0
         self.u_t = self._policy(self._f)
         self.trial_steps = 0
         self.in_trial = True
@@ -202,4 +215,5 @@ class TileSarsa:
         self.trial += 1
         self.in_trial = False
         self.u_t = -1
+        self.ez_until = 0
         self.epsilon = self.config.epsilon(self.trial)
