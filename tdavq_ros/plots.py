@@ -57,8 +57,10 @@ def partition(
     unit: float,
     paths: Sequence[Sequence[tuple[float, float]]] = (),
     res: float = 0.1,
+    marks: Sequence[tuple[float, float]] = (),
 ) -> None:
-    """Voronoi cells (coloured by greedy action) with arrows, walls and sampled paths.
+    """Voronoi cells (coloured by greedy action) with arrows, walls and sampled paths;
+    ``marks`` (world units, e.g. the starts from which the policy fails) drawn as crosses.
 
     A maze is drawn over (x, y); the peg over its position plane at zero force/torque (the
     paper's Fig. 10 projection): the cells are those of the 5-D codebook on that slice.
@@ -80,6 +82,7 @@ def partition(
         bounds,
         world,
         res,
+        marks=marks,
     )
 
 
@@ -96,6 +99,7 @@ def partition_arrays(
     world: Any = None,
     res: float = 0.1,
     occupancy: tuple[np.ndarray, float, float, float] | None = None,
+    marks: Sequence[tuple[float, float]] = (),
 ) -> None:
     """The partition figure from arrays (codewords in SI, Q), e.g. a recorded snapshot.
 
@@ -200,6 +204,10 @@ def partition_arrays(
         if len(p):
             ax.plot(p[:, 0], p[:, 1], "-", color="#d62728", lw=1.6)
             ax.plot(p[0, 0], p[0, 1], "o", color="#d62728", ms=5)
+    if len(marks):
+        m = np.asarray(marks, dtype=float)
+        ax.plot(m[:, 0], m[:, 1], "x", color="#ff00ff", ms=6, mew=1.5, label="policy fails")
+        ax.legend(loc="upper right", fontsize=7)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdavq_ros.core import load
+from tdavq_ros.core import TDAVQ, load
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import greedy_rollout, train
+from tdavq_ros.training.runner import greedy_rollout, learner_rollout, train
 from tdavq_ros.training.tasks import Task, TaskParams
 
 BIN = Path(sys.executable).parent
@@ -33,6 +33,34 @@ def test_seeded_short_open_maze_run_reaches_the_goal(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert len(rows) == 200 and set(rows[0]) >= {"trial", "steps", "return", "success", "cells"}
     assert load(tmp_path / "checkpoint.npz").trial == 200
+
+
+def test_learner_rollout_uses_the_bump_rule_and_leaves_the_agent_alone():
+    # One cell at the start (10.5, 0.5) below the goal column; Q(N, E, S, W) = (.5, 0, .9, 0):
+    # the greedy action S runs into the outer wall. Frozen greedy bumps until the step limit;
+    # the learner's self_td rule lowers Q(S) on every bump (tau = -0.5 + (0.95 - 1) Q(S)),
+    # so N wins after a few bumps, and N leads straight up into the goal (y 8-10).
+    cfg = run_config.load("open_maze")
+    unit = cfg.task.unit
+    q = np.array([[0.5, 0.0, 0.9, 0.0]])
+    agent = TDAVQ.from_arrays(cfg.learner, np.array([[10.5 * unit, 0.5 * unit]]), q, seed=0)
+    world, task = cfg.make_world(), cfg.make_task()
+    try:
+        frozen = greedy_rollout(world, task, agent, 60, options={"start": (10.5, 0.5)})
+        acting = learner_rollout(world, task, agent, 60, options={"start": (10.5, 0.5)})
+    finally:
+        world.close()
+    assert frozen[:2] == (False, 60)
+    path = np.array(frozen[2]) / unit
+    assert np.allclose(path, [10.5, 0.5])  # never moved
+    reached, steps, path = acting
+    # each bump first redraws (greedy on the Q before the update), then Q(S) += 0.2 tau zeta
+    # with tau = -0.5 - 0.05 Q(S) and the accumulating trace zeta = 1, 1.76, 2.3376 (x 0.76):
+    # 0.9 -> 0.7910 -> 0.6011 -> 0.3533, so the 4th bump redraws N; 8 steps N reach y = 8.5
+    assert reached and steps == 4 + 8
+    assert np.allclose(np.array(path[-1]) / unit, [10.5, 8.5])
+    np.testing.assert_array_equal(agent.q, q)  # evaluated on a copy
+    assert agent.trial == 0 and agent.total_steps == 0
 
 
 def test_train_resumes_from_checkpoint(tmp_path):

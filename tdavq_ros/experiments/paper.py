@@ -19,10 +19,10 @@ import numpy as np
 
 from tdavq_ros import plots
 from tdavq_ros.core import FAITHFUL, load
+from tdavq_ros.experiments import fig5b
 from tdavq_ros.experiments.backend import Run, execute
-from tdavq_ros.experiments.runs import describe, finished_run, train_run
+from tdavq_ros.experiments.runs import describe, finished_run, plot_partition, train_run
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import greedy_rollout, train
 from tdavq_ros.training.trial_log import read_metrics
 
 
@@ -77,6 +77,13 @@ EXPERIMENTS: dict[str, Experiment] = {
         "Open maze (Fig. 5)",
         [
             Variant("tdavq", "open_maze", run={"trials": 1000}, quick={"trials": 200}),
+            Variant(
+                "early",
+                "open_maze",
+                run={"trials": 200},
+                quick={"trials": 60},
+                note="Fig. 5b's protocol where a failed region exists: after 200 trials",
+            ),
         ],
     ),
     "fig6": Experiment("fig6", "Critical-region maze (Figs. 6-8)", _fig6()),
@@ -141,64 +148,7 @@ def run_one(
     return summary
 
 
-def _fig5_extension(cfg, agent, world, d: Path, seed: int, quick: bool) -> dict[str, Any]:
-    """Fig. 5b: 200 more trials started in the region whose greedy action fails."""
-    task = cfg.make_task()
-    every = world._lattice_in((0.0, 0.0, world.width, world.height))
-
-    def failed() -> list[tuple[float, float]]:
-        return [
-            p for p in every if not greedy_rollout(world, task, agent, 300, options={"start": p})[0]
-        ]
-
-    before = failed()
-    plot_partition(cfg, agent, world, d / "partition_1000.png", "after the first trials")
-    n_before = agent.n_cells
-    pool = before or every
-    rng = np.random.default_rng(seed + 1000)
-    extra = 50 if quick else 200
-    cw_before = {tuple(np.round(c, 9)) for c in agent.codewords}
-    agent, _ = train(
-        cfg,
-        seed=seed,
-        out=d / "extension",
-        trials=extra,
-        agent=agent,
-        world=world,
-        start_options=lambda i: {"start": pool[int(rng.integers(len(pool)))]},
-    )
-    new = [c / cfg.task.unit for c in agent.codewords if tuple(np.round(c, 9)) not in cw_before]
-    inside = sum(
-        any(abs(c[0] - p[0]) <= 0.5 and abs(c[1] - p[1]) <= 0.5 for p in before) for c in new
-    )
-    after = failed()
-    plot_partition(cfg, agent, world, d / "partition_extended.png", "after the extension")
-    return {
-        "failed_before": len(before),
-        "failed_after": len(after),
-        "failed_fixed": len([p for p in before if p not in set(after)]),
-        "new_codewords_in_failed": inside,
-        "cells_after_extension": agent.n_cells,
-        "cells_before_extension": n_before,
-        "extension_trials": extra,
-    }
-
-
-EXPERIMENTS["fig5"].after = _fig5_extension
-
-
-def plot_partition(cfg, agent, world, path: Path, title: str, n_paths: int = 3) -> None:
-    task = cfg.make_task()
-    paths = []
-    rng = np.random.default_rng(0)
-    starts = getattr(world, "starts", None)
-    for k in range(n_paths):
-        opts = {"start": starts[int(rng.integers(len(starts)))]} if starts else None
-        if not starts:
-            world.reset(seed=100 + k)
-        ok, _, p = greedy_rollout(world, task, agent, cfg.max_steps, options=opts)
-        paths.append(p)
-    plots.partition(agent, world, path, title, task.directions, cfg.task.unit, paths)
+EXPERIMENTS["fig5"].after = fig5b.extension
 
 
 def run_experiment(
@@ -341,10 +291,12 @@ def figures(name: str, out: Path, results: list[dict[str, Any]], quick: bool) ->
             made.append(p)
         finally:
             world.close()
-    if name == "fig5":
-        ext = out / "tdavq" / "seed0" / "partition_extended.png"
-        if ext.exists():
-            target = out / "fig5b_partition_extended.png"
-            target.write_bytes(ext.read_bytes())
-            made.append(target)
+    if name == "fig5":  # Fig. 5b: the failed region before and after, for both variants
+        for variant, tag in (("tdavq", "fig5b"), ("early", "fig5b_early")):
+            for stage in ("before", "extended"):
+                src = out / variant / "seed0" / f"partition_{stage}.png"
+                if src.exists():
+                    target = out / f"{tag}_partition_{stage}.png"
+                    target.write_bytes(src.read_bytes())
+                    made.append(target)
     return made

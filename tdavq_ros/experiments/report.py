@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from tdavq_ros.experiments import fig5b
+
 
 def _stat(vals: list[float], fmt: str = "{:.0f}") -> str:
     v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
@@ -61,28 +63,7 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
                 "same",
             )
         )
-        fb = [r["failed_before"] for r in f5]
-        fixed = [r["failed_fixed"] for r in f5]
-        newc = [r["new_codewords_in_failed"] for r in f5]
-        with_fail = [r for r in f5 if r["failed_before"] > 0]
-        out.append(
-            (
-                "Open maze: extra trials from the failed region (Fig. 5b)",
-                "a new codeword inside it; then it leads to the goal",
-                f"failed starts before {_stat(fb)}, after "
-                f"{_stat([r['failed_after'] for r in f5])}, fixed {_stat(fixed)}, new "
-                f"codewords inside {_stat(newc)}; {len(with_fail)}/{len(f5)} seeds had a "
-                "failed region",
-                "see note"
-                if not with_fail
-                else (
-                    "yes"
-                    if sum(r["failed_after"] for r in with_fail)
-                    < sum(r["failed_before"] for r in with_fail)
-                    else "no"
-                ),
-            )
-        )
+    out += fig5b.report_rows({v: _runs(summaries.get("fig5"), v) for v in ("tdavq", "early")})
     for variant, label in (
         ("merge", "with merging"),
         ("no-merge", "without merging"),
@@ -271,17 +252,7 @@ def load_summaries(out: Path, names: list[str]) -> dict[str, dict[str, Any]]:
 def notes(summaries: dict[str, dict[str, Any]]) -> list[str]:
     """Plain-words explanations of the rows that differ from the paper, from the data."""
     out = []
-    f5 = _runs(summaries.get("fig5"), "tdavq")
-    if f5 and sum(r["failed_after"] for r in f5) > sum(r["failed_before"] for r in f5):
-        out.append(
-            "Fig. 5b does not reproduce: after the 200 extra trials the greedy policy fails from "
-            f"more starts, not fewer (summed over seeds: {sum(r['failed_before'] for r in f5)} "
-            f"before, {sum(r['failed_after'] for r in f5)} after), with no new codeword in the "
-            "failed region. The greedy rollout re-decides every step and has no bump rule, so a "
-            "cell whose best action runs into a wall from part of the cell traps it; the "
-            "learner itself escapes such spots through its bump rule (self_td), which is why "
-            "training success stays near 100 % while pure-greedy reach fluctuates."
-        )
+    out += fig5b.report_notes({v: _runs(summaries.get("fig5"), v) for v in ("tdavq", "early")})
     m = _runs(summaries.get("fig6"), "merge")
     n = _runs(summaries.get("fig6"), "no-merge")
     if m and n:

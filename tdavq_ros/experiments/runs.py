@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from tdavq_ros import plots
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import greedy_rollout, train
 
@@ -99,3 +100,19 @@ def train_run(
 def describe(r: dict[str, Any]) -> str:
     """A finished run in a progress line."""
     return f"success {r['success_last100']:.0%}, {r['cells']} cells"
+
+
+def plot_partition(
+    cfg, agent, world, path: Path, title: str, n_paths: int = 3, marks: list | tuple = ()
+) -> None:
+    task = cfg.make_task()
+    paths = []
+    rng = np.random.default_rng(0)
+    starts = getattr(world, "starts", None)
+    for k in range(n_paths):
+        opts = {"start": starts[int(rng.integers(len(starts)))]} if starts else None
+        if not starts:
+            world.reset(seed=100 + k)
+        ok, _, p = greedy_rollout(world, task, agent, cfg.max_steps, options=opts)
+        paths.append(p)
+    plots.partition(agent, world, path, title, task.directions, cfg.task.unit, paths, marks=marks)

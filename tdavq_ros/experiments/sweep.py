@@ -3,7 +3,8 @@
     tdavq sweep critical_maze --set rho=0.01,0.05,0.2 --set merge_every=100,500 --seeds 10
 
 ``--set name=v1,v2,...`` names a learner setting (``rho``, ``delta``, ``chi``, ``bump_rule``, ...;
-numbers or a named choice) or a run setting (``merge_every``, ``max_steps``); every combination
+numbers or a named choice), a run setting (``merge_every``, ``max_steps``) or a task reward
+(``step_reward``, ``bump_penalty``, ``goal_reward``); every combination
 runs ``--seeds`` seeds of ``--trials`` trials (default: the task file's) on a backend. Each run
 writes ``<out>/<setting>/seed<k>/{metrics.csv, checkpoint.npz, summary.json}``; ``--resume``
 keeps finished runs. The table has, per setting: seeds solved, last-100 success, final steps,
@@ -30,6 +31,7 @@ from tdavq_ros.experiments.runs import describe, finished_run, train_run
 from tdavq_ros.training import run_config
 
 RUN_KEYS = ("merge_every", "max_steps")
+TASK_KEYS = ("step_reward", "bump_penalty", "goal_reward")  # the task's rewards
 LEARNER_KEYS = {
     f.name: f.type
     for f in dataclasses.fields(LearnerConfig)
@@ -42,8 +44,8 @@ def parse_sets(items: list[str]) -> dict[str, list[Any]]:
     axes: dict[str, list[Any]] = {}
     for item in items:
         name, sep, text = item.partition("=")
-        if not sep or not text or (name not in LEARNER_KEYS and name not in RUN_KEYS):
-            known = ", ".join(sorted([*LEARNER_KEYS, *RUN_KEYS]))
+        if not sep or not text or name not in (*LEARNER_KEYS, *RUN_KEYS, *TASK_KEYS):
+            known = ", ".join(sorted([*LEARNER_KEYS, *RUN_KEYS, *TASK_KEYS]))
             raise ValueError(f"bad --set {item!r}: expected name=v1,v2 with a name in {known}")
         vals = []
         for v in text.split(","):
@@ -55,7 +57,8 @@ def parse_sets(items: list[str]) -> dict[str, list[Any]]:
                 vals.append(v)
                 continue
             try:
-                vals.append(int(v) if name in RUN_KEYS or LEARNER_KEYS[name] == "int" else float(v))
+                integer = name in RUN_KEYS or LEARNER_KEYS.get(name) == "int"
+                vals.append(int(v) if integer else float(v))
             except ValueError:
                 raise ValueError(f"--set {name}: {v!r} is not a number") from None
         axes[name] = vals
@@ -71,8 +74,10 @@ def label(setting: dict[str, Any]) -> str:
 def sweep_config(task: str, setting: dict[str, Any], trials: int | None) -> run_config.RunConfig:
     cfg = run_config.load(task)
     run = {k: v for k, v in setting.items() if k in RUN_KEYS}
-    learner = {k: v for k, v in setting.items() if k not in RUN_KEYS}
-    cfg = cfg.replace(**run).with_learner(**learner)
+    task_changes = {k: v for k, v in setting.items() if k in TASK_KEYS}
+    learner = {k: v for k, v in setting.items() if k not in RUN_KEYS and k not in TASK_KEYS}
+    cfg = cfg.replace(**run, task=dataclasses.replace(cfg.task, **task_changes))
+    cfg = cfg.with_learner(**learner)
     if trials:
         cfg = cfg.replace(trials=trials).with_learner(
             epsilon_decay_trials=max(

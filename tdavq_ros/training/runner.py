@@ -11,6 +11,7 @@ same ``Trainer`` the ROS planner drives, and the action it returns goes back to 
 
 from __future__ import annotations
 
+import copy
 import os
 from collections import deque
 from collections.abc import Callable
@@ -42,6 +43,33 @@ def greedy_rollout(
         obs = world.step(u)[0]
         _, _, done, _ = task.step(obs)
         path.append((float(obs["pose"][0]), float(obs["pose"][1])))
+        if done:
+            return True, n, path
+    return False, max_steps, path
+
+
+def learner_rollout(
+    world: Any, task: Task, agent: TDLearner, max_steps: int, options: dict[str, Any] | None = None
+) -> tuple[bool, int, list]:
+    """The learner as it acts, at epsilon = 0, on a copy (the agent is left as it was).
+
+    Unlike ``greedy_rollout`` (argmax of the current cell on every step, ties to the lowest
+    action, a bump changes nothing) this is the learner's own decision rule: a decision at each
+    cell change, ties at random, and a bump handled by its bump rule (``self_td``: a TD update
+    on the bumped action, then a greedy redraw), so learning within the trial is part of it.
+    Returns (reached, steps, path in metres).
+    """
+    a = copy.deepcopy(agent)
+    a.config = a.config.replace(epsilon_start=0.0, epsilon_end=0.0, epsilon_schedule="constant")
+    a.end_trial()
+    obs, _ = world.reset(options=options)
+    u = a.start_trial(task.reset(obs))
+    path = [(float(obs["pose"][0]), float(obs["pose"][1]))]
+    for n in range(1, max_steps + 1):
+        obs = world.step(u)[0]
+        x, g, done, bumped = task.step(obs)
+        path.append((float(obs["pose"][0]), float(obs["pose"][1])))
+        u = a.step(g, x, terminal=done, bumped=bumped)
         if done:
             return True, n, path
     return False, max_steps, path
