@@ -92,7 +92,7 @@ def _experiment(args: argparse.Namespace) -> int:
     from tdavq_ros.experiments.report import write
 
     out = Path(args.out or f"runs/{args.name}")
-    if args.name == "peers":
+    if args.name in ("peers", "ablation"):
         from tdavq_ros.experiments.peers import parse_overrides, parse_trials, run_peers
 
         tasks = [t.strip() for t in args.tasks.split(",")] if args.tasks else None
@@ -109,8 +109,9 @@ def _experiment(args: argparse.Namespace) -> int:
             overrides=parse_overrides(args.set),
             backend=args.backend,
             address=args.address,
+            lineup=args.name,
         )
-        print(f"peers: table in {rep}")
+        print(f"{args.name}: table in {rep}")
         return 0
     s = run_experiment(
         args.name,
@@ -226,7 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(run=_train)
 
     e = sub.add_parser("experiment", help="one of the paper's experiments over several seeds")
-    e.add_argument("name", help="fig5, fig6, grid-maze, peg, grid-peg, peers")
+    e.add_argument(
+        "name", help="fig5, fig6, grid-maze, peg, grid-peg, peers, ablation (peers' options apply)"
+    )
     e.add_argument(
         "--tasks",
         default=None,

@@ -27,6 +27,32 @@ def test_peers_quick_writes_table_and_figure(tmp_path):
     assert "cells" in text and "weights touched" in text
 
 
+def test_ablation_lineup_runs_its_options_and_counts_lucky_successes(tmp_path):
+    rep = run_peers(1, tmp_path, tasks=["critical_maze"], jobs=2, quick=True, lineup="ablation")
+    assert rep.name == "ABLATION.md"
+    runs = {r["peer"]: r for r in json.loads((tmp_path / "peers.json").read_text())}
+    expected = {
+        "TD-AVQ": ("epsilon", "cell"),
+        "TD-AVQ, no persistence": ("epsilon", "none"),
+        "TD-AVQ, ez μ=2": ("ez", "cell"),
+        "uniform grid": ("epsilon", "cell"),
+        "grid, ez μ=2": ("ez", "cell"),
+        "grid, ez μ=1.5": ("ez", "cell"),
+        "tiles 5x, ez μ=2": ("ez", "cell"),
+    }
+    assert {n: (r["exploration"], r["persistence"]) for n, r in runs.items()} == expected
+    assert runs["grid, ez μ=1.5"]["ez_mu"] == 1.5 and runs["grid, ez μ=2"]["ez_mu"] == 2.0
+    text = rep.read_text()
+    for name in runs:
+        ok = np.load(tmp_path / "critical_maze" / name.replace(" ", "_").replace(",", "")
+                     / "seed0" / "success.npy")  # fmt: skip
+        row = next(line for line in text.splitlines() if line.startswith(f"| {name} |"))
+        assert row.split(" | ")[4] == str(int(ok[:100].sum())), name  # the "lucky" column
+    assert (tmp_path / "ablation_critical_maze.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="unknown lineup 'x'"):
+        run_peers(1, tmp_path, tasks=["peg"], quick=True, lineup="x")
+
+
 def test_every_peer_reports_costs_and_memory(tmp_path):
     names = [p.name for p in peers_for("peg")]
     r = run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 60)

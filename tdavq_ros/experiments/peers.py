@@ -34,8 +34,9 @@ from .peers_lineup import (
     Peer,
     budget,
     dqn_available,
+    lineup_for,
     peer_dir,
-    peers_for,
+    peers_for,  # noqa: F401 (re-exported)
     task_config,
 )
 from .peers_report import verdict, write_report  # noqa: F401 (re-exported)
@@ -68,10 +69,11 @@ def run_peer(
     dqn_share: float = DQN_SHARE,
     resume: bool = False,
     overrides: dict[str, float] | None = None,
+    lineup: str = "peers",
 ) -> dict[str, Any]:
     """One (task, learner, seed) run of ``trials`` budget trials; its summary.json is written
     at the end (with ``resume``, a finished run with the same trial count is read back)."""
-    peer = peers_for(task, dqn_share)[pi]
+    peer = lineup_for(lineup, task, dqn_share)[pi]
     cfg = task_config(task)
     trials = peer.trials(trials)
     cfg = cfg.replace(trials=trials)
@@ -167,6 +169,9 @@ def _finish(
         note=peer.note,
         overrides=overrides or {},
         gamma=cfg.learner.gamma,
+        exploration=cfg.learner.exploration,
+        ez_mu=cfg.learner.ez_mu,
+        persistence=cfg.learner.persistence,
     )
     np.save(d / "steps.npy", np.array([r.steps for r in results]))
     np.save(d / "success.npy", np.array([r.success for r in results]))
@@ -244,9 +249,11 @@ def run_peers(
     overrides: dict[str, float] | None = None,
     backend: str = "local",
     address: str | None = None,
+    lineup: str = "peers",
 ) -> Path:
     """Every (task, learner, seed) on a backend (experiments.backend), the longest runs first;
-    PEERS.md. ``learners`` picks some of the learners by name (default: all of them)."""
+    PEERS.md (ABLATION.md for the ablation lineup). ``learners`` picks some of the learners by
+    name (default: all of them)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = tasks or list(TASKS)
@@ -254,15 +261,15 @@ def run_peers(
         if t not in TASKS:
             raise ValueError(f"unknown task {t!r} for peers (known: {', '.join(TASKS)})")
     budgets = {t: budget(t, quick, trials) for t in tasks}
-    lineup = {t: peers_for(t, dqn_share) for t in tasks}
+    peers = {t: lineup_for(lineup, t, dqn_share) for t in tasks}
     max_steps = {t: task_config(t).max_steps for t in tasks}
 
     def cost(job: tuple[str, int, int]) -> float:
         t, pi, _ = job
-        p = lineup[t][pi]
+        p = peers[t][pi]
         return COST[p.kind] * p.trials(budgets[t]) * max_steps[t]
 
-    names = [p.name for p in lineup[tasks[0]]]
+    names = [p.name for p in peers[tasks[0]]]
     chosen = learners or names
     for name in chosen:
         if name not in names:
@@ -270,16 +277,16 @@ def run_peers(
     jobs_list = [
         (t, pi, s)
         for t in tasks
-        for pi, p in enumerate(lineup[t])
+        for pi, p in enumerate(peers[t])
         if p.name in chosen
         for s in range(seeds)
     ]
     t0 = time.perf_counter()
     runs = [
         Run(
-            f"{t} {lineup[t][pi].name} seed {s}",
+            f"{t} {peers[t][pi].name} seed {s}",
             run_peer,
-            (t, pi, s, str(out), budgets[t], dqn_share, resume, overrides),
+            (t, pi, s, str(out), budgets[t], dqn_share, resume, overrides, lineup),
             cost=cost((t, pi, s)),
         )
         for t, pi, s in jobs_list
@@ -291,4 +298,6 @@ def run_peers(
             print(f"peers: {r['run']} failed: {r['error']}")
     wall = time.perf_counter() - t0
     (out / "peers.json").write_text(json.dumps(results, indent=1))
-    return write_report(out, tasks, results, wall, seeds, quick, budgets, dqn_share, overrides)
+    return write_report(
+        out, tasks, results, wall, seeds, quick, budgets, dqn_share, overrides, lineup
+    )

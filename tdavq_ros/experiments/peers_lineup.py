@@ -61,6 +61,48 @@ def peers_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     ]
 
 
+#: Issue 14's ablation: what in TD-AVQ makes it learn where the peers do not. The better tile
+#: size per task in PEERS.md (earlier first success): 5 cells on the maze, 2 on the peg.
+ABLATION_TILE = {"critical_maze": 5, "peg": 2}
+EZ = {"exploration": "ez", "ez_mu": 2.0}
+
+
+def ablation_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
+    """Persistence, exploration and partition taken apart: TD-AVQ with and without holding
+    its action inside a cell, ez-greedy on TD-AVQ, the grid and tile coding."""
+    cell = np.asarray(task_config(task).grid["cell"])
+    k = ABLATION_TILE[task]
+    return [
+        Peer("TD-AVQ", "tdavq"),
+        Peer(
+            "TD-AVQ, no persistence",
+            "tdavq",
+            learner={"persistence": "none"},
+            note="re-decides every step inside a cell (an ablation)",
+        ),
+        Peer("TD-AVQ, ez μ=2", "tdavq", learner=EZ),
+        Peer("uniform grid", "grid"),
+        Peer("grid, ez μ=2", "grid", learner=EZ),
+        Peer("grid, ez μ=1.5", "grid", learner={**EZ, "ez_mu": 1.5}),
+        Peer(
+            f"tiles {k}x, ez μ=2",
+            "tiles",
+            learner=EZ,
+            tiles={"tile": tuple(k * cell), "n_tilings": 8},
+        ),
+    ]
+
+
+LINEUPS = {"peers": peers_for, "ablation": ablation_for}
+
+
+def lineup_for(lineup: str, task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
+    """The learners of a named lineup (``peers`` or ``ablation``) on a task."""
+    if lineup not in LINEUPS:
+        raise ValueError(f"unknown lineup {lineup!r} (known: {', '.join(LINEUPS)})")
+    return LINEUPS[lineup](task, dqn_share)
+
+
 def dqn_available() -> str | None:
     """None when DQN can run, else the reason (for reports and skipped tests)."""
     try:

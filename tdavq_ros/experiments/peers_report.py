@@ -10,7 +10,17 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.experiments.runs import SOLVED
 
-from .peers_lineup import DQN_SHARE, peer_dir, peers_for, task_config
+from .peers_lineup import DQN_SHARE, lineup_for, peer_dir, task_config
+
+EARLY = 100  # "lucky" successes: those in a run's first EARLY trials, while epsilon is near 1
+TITLES = {
+    "peers": ("# TD-AVQ and its peers", "PEERS.md", "peers"),
+    "ablation": (
+        "# Why TD-AVQ wins: persistence, partition and exploration taken apart",
+        "ABLATION.md",
+        "ablation",
+    ),
+}
 
 
 def _happened(rows: list[dict[str, Any]], key: str) -> list[float]:
@@ -90,9 +100,11 @@ def write_report(
     budgets: dict[str, int],
     dqn_share: float = DQN_SHARE,
     overrides: dict[str, float] | None = None,
+    lineup: str = "peers",
 ) -> Path:
+    title, fname, stem = TITLES[lineup]
     lines = [
-        "# TD-AVQ and its peers",
+        title,
         "",
         f"{seeds} seeds per learner{' (quick mode)' if quick else ''}; wall time "
         f"{wall / 60:.1f} min for this invocation, "
@@ -114,7 +126,8 @@ def write_report(
         "step (choose the next action and update), timed on every 25th step; for DQN one "
         "vector step of 4 worlds per transition, whose gradient step (one per 4 transitions) "
         "mostly falls outside the median. All-in: the run's wall time per transition, world, "
-        "task and every update included — the amortised cost, comparable across learners.",
+        "task and every update included — the amortised cost, comparable across learners. "
+        f"Lucky: successes in a run's first {EARLY} trials (ε still near 1), median over seeds.",
         "",
     ]
     for task in tasks:
@@ -123,14 +136,14 @@ def write_report(
             "",
             f"Trial budget {budgets[task]} (at most {task_config(task).max_steps} steps each).",
             "",
-            "| learner | trials | solved | last-100 success | first success | 90 % at trial "
-            "| final steps (solved) | memory | decision µs | learning step µs | all-in µs/step "
-            "| wall s/seed | note |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| learner | trials | solved | last-100 success | lucky | first success "
+            "| 90 % at trial | final steps (solved) | memory | decision µs | learning step µs "
+            "| all-in µs/step | wall s/seed | note |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         series: dict[str, list[np.ndarray]] = {}
         rows: dict[str, list[dict[str, Any]]] = {}
-        for peer in peers_for(task, dqn_share):
+        for peer in lineup_for(lineup, task, dqn_share):
             rs = sorted(
                 (r for r in results if r["task"] == task and r["peer"] == peer.name),
                 key=lambda r: r["seed"],
@@ -139,17 +152,22 @@ def write_report(
                 continue
             if "skipped" in rs[0]:
                 lines.append(
-                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | – | skipped: "
+                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | – | – | skipped: "
                     f"{rs[0]['skipped']} |"
                 )
                 continue
-            for r in rs:
+            d = peer_dir(out, task, peer)
+            series[peer.name] = [
+                np.load(d / f"seed{r['seed']}" / "success.npy").astype(float) for r in rs
+            ]
+            for r, ok in zip(rs, series[peer.name]):
                 r["all_in_us"] = r["wall_s"] / max(r["total_steps"], 1) * 1e6
+                r["lucky"] = int(ok[:EARLY].sum())
             rows[peer.name] = rs
             solved = [r for r in rs if r["solved"]]
             lines.append(
                 f"| {peer.name} | {rs[0]['trials']} | {len(solved)}/{len(rs)} | "
-                f"{_med(rs, 'success_last100', '{:.0%}')} | "
+                f"{_med(rs, 'success_last100', '{:.0%}')} | {_med(rs, 'lucky')} | "
                 f"{_med(rs, 'first_success', counted=True)} | "
                 f"{_med(rs, 'trial_90pct', counted=True)} | "
                 f"{_med(solved, 'final_steps')} | {_med(rs, 'memory')} "
@@ -157,14 +175,10 @@ def write_report(
                 f"{_med(rs, 'learn_us', '{:.1f}')} | {_med(rs, 'all_in_us', '{:.1f}')} | "
                 f"{_med(rs, 'wall_s')} | {peer.note} |"
             )
-            d = peer_dir(out, task, peer)
-            series[peer.name] = [
-                np.load(d / f"seed{r['seed']}" / "success.npy").astype(float) for r in rs
-            ]
         lines += ["", *verdict(rows)]
-        fig = out / f"peers_{task}.png"
+        fig = out / f"{stem}_{task}.png"
         plots.curves(series, fig, f"{task}: success over 100 trials", "success rate", window=100)
-        cost_fig = out / f"peers_{task}_costs.png"
+        cost_fig = out / f"{stem}_{task}_costs.png"
         plots.costs(
             {
                 n: (
@@ -179,6 +193,6 @@ def write_report(
             budget_label="1 kHz control period",
         )
         lines += ["", f"![{task}]({fig.name})", "", f"![{task} costs]({cost_fig.name})", ""]
-    path = out / "PEERS.md"
+    path = out / fname
     path.write_text("\n".join(lines) + "\n")
     return path
