@@ -92,6 +92,13 @@ def _experiment(args: argparse.Namespace) -> int:
     from tdavq_ros.experiments.report import write
 
     out = Path(args.out or f"runs/{args.name}")
+    if args.name == "merging":
+        from tdavq_ros.experiments.merging import run_merging
+
+        rep = run_merging(args.seeds, out, jobs=args.jobs, backend=args.backend,
+                          address=args.address, resume=args.resume, quick=args.quick)  # fmt: skip
+        print(f"merging: tables in {rep}")
+        return 0
     if args.name in ("peers", "ablation"):
         from tdavq_ros.experiments.peers import parse_overrides, parse_trials, run_peers
 
@@ -228,7 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("experiment", help="one of the paper's experiments over several seeds")
     e.add_argument(
-        "name", help="fig5, fig6, grid-maze, peg, grid-peg, peers, ablation (peers' options apply)"
+        "name",
+        help="fig5, fig6, grid-maze, peg, grid-peg, peers, ablation (peers' options apply), "
+        "merging (the merge frontier and the append-test readings on the critical maze)",
     )
     e.add_argument(
         "--tasks",
