@@ -131,6 +131,82 @@ def test_kill_9_keeps_everything_flushed(tmp_path):
     assert a1 == a2 and len(a1) == N
 
 
+def _chunks(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, end, message_end_time) of every whole Chunk record, by reading the MCAP record
+    framing directly (magic; opcode u8, length u64, body; a Chunk body starts with its
+    message_start_time u64 and message_end_time u64)."""
+    import struct
+
+    out, pos = [], 8
+    while pos + 9 <= len(data):
+        op, n = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
+        if pos + 9 + n > len(data):
+            break
+        if op == 0x06:
+            out.append((pos, pos + 9 + n, struct.unpack_from("<Q", data, pos + 17)[0]))
+        pos += 9 + n
+    return out
+
+
+def _log_times(bag):
+    from mcap.reader import make_reader
+
+    (f,) = list(bag.glob("*.mcap"))
+    with open(f, "rb") as fh:
+        return [m.log_time for _, _, m in make_reader(fh).iter_messages()]
+
+
+def test_kill_9_while_publishing_loses_at_most_a_flush_period(tmp_path):
+    period = 0.2
+    dom = new_domain()
+    rec, bag = _start_recorder(tmp_path, dom, f"flush_period:={period}")
+    sent_at: list[float] = []
+    try:
+        with probe_node(dom) as (node, ex):
+            pub = node.create_publisher(PoseStamped, "/t/pose", ros_io.LOCKSTEP_QOS)
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 30), rec.output()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:  # ~500 msgs/s, still publishing at the kill
+                m = PoseStamped()
+                m.header.frame_id = "map"
+                m.pose.position.x = float(len(sent_at))
+                pub.publish(m)
+                sent_at.append(time.monotonic())
+                time.sleep(0.002)
+            killed_at = time.monotonic()
+            os.kill(rec.p.pid, signal.SIGKILL)
+            rec.p.wait(10)
+            for _ in range(20):
+                m.pose.position.x = -1.0  # after the kill: must not be in the bag
+                pub.publish(m)
+    finally:
+        rec.stop()
+    (f,) = list(bag.glob("*.mcap"))
+    raw = f.read_bytes()
+    repair_mcap(f)
+    got = [x for x, _ in _read_rosbags(bag)[0]]
+    times_full = _log_times(bag)
+    assert got == [float(i) for i in range(len(got))]  # in order, none missing, none after
+    # everything published more than one flush period (plus 0.2 s of transport) before the
+    # kill is on disk
+    due = sum(t < killed_at - period - 0.2 for t in sent_at)
+    assert len(got) >= due > 300, (len(got), due, len(sent_at))
+
+    # a crash in the middle of writing a chunk: cut the killed file inside its last whole
+    # chunk; the repair drops that torn record and keeps every whole chunk before it
+    chunks = _chunks(raw)
+    assert len(chunks) >= 3, chunks  # flushed several times while publishing
+    start, end, _ = chunks[-1]
+    keep_until = chunks[-2][2]
+    f.write_bytes(raw[: (start + end) // 2])
+    assert repair_mcap(f) == (start + end) // 2 - start  # exactly the torn chunk dropped
+    times = _log_times(bag)
+    assert times and max(times) <= keep_until
+    got2 = [x for x, _ in _read_rosbags(bag)[0]]
+    assert got2 == got[: len(got2)] and len(got2) == len(times)
+    assert len(got2) == sum(t <= keep_until for t in times_full)
+
+
 def test_sqlite3_storage_option(tmp_path):
     dom = new_domain()
     rec, bag = _start_recorder(tmp_path, dom, "storage:=sqlite3")
