@@ -1,7 +1,37 @@
-"""The paper's experiments and the report, end to end in quick mode."""
+"""The paper's experiments and the report, end to end in quick mode.
 
+The report's numbers are checked against values derived without the report code: the grid's
+state count from the task file's grid spec, cell counts from the saved checkpoints, success
+rates from the per-trial metrics.csv read with the csv module.
+"""
+
+import csv
+
+import numpy as np
+
+from tdavq_ros.core import load
 from tdavq_ros.experiments.paper import EXPERIMENTS, run_experiment
 from tdavq_ros.experiments.report import load_summaries, write
+from tdavq_ros.training import run_config
+
+
+def _report_rows(text: str) -> dict[str, tuple[str, str]]:
+    rows = {}
+    for line in text.splitlines():
+        parts = [p.strip() for p in line.strip().strip("|").split("|")]
+        if len(parts) == 4 and parts[0] not in ("claim", "---"):
+            rows[parts[0]] = (parts[2], parts[3])
+    return rows
+
+
+def _grid_states(task: str) -> int:
+    g = run_config.load(task).grid
+    return int(np.prod([round((h - lo) / c) for lo, h, c in zip(g["low"], g["high"], g["cell"])]))
+
+
+def _success_last100(path) -> float:
+    ok = [int(r["success"]) for r in csv.DictReader(open(path))]
+    return sum(ok[-100:]) / len(ok[-100:])
 
 
 def test_every_experiment_quick_smoke_writes_csv_figures_and_report(tmp_path):
@@ -14,13 +44,38 @@ def test_every_experiment_quick_smoke_writes_csv_figures_and_report(tmp_path):
             assert (d / "metrics.csv").stat().st_size > 0 and (d / "checkpoint.npz").exists()
         assert list((tmp_path / name).glob("*.png")), name
     rep = write(tmp_path, load_summaries(tmp_path, list(EXPERIMENTS)), 1.0, 1, True)
-    text = rep.read_text()
-    for claim in (
-        "Open maze: cells",
-        "Critical maze with merging",
-        "Uniform grid",
-        "Peg-in-hole: success",
-        "Fixed grid on peg-in-hole",
-    ):
-        assert claim in text
-    assert text.count("![") >= 10
+    rows = _report_rows(rep.read_text())
+
+    # 50 x 30 cells of 0.5 m over 25 m x 15 m; the peg grid from its five axes
+    assert _grid_states("critical_maze") == 1500
+    assert rows["Uniform grid on the critical maze: states"] == ("1500", "same")
+    peg_states = _grid_states("peg_in_hole")
+    assert rows["Fixed grid on peg-in-hole: states"][0] == f"{peg_states:,}"
+
+    # cells: one seed, so the row is exactly that run's final codebook size
+    for variant, label in (("merge", "with merging"), ("no-merge", "without merging")):
+        cells = load(tmp_path / "fig6" / variant / "seed0" / "checkpoint.npz").n_cells
+        claim = f"Critical maze {label}: cells after 5000 trials (Figs. 6, 7)"
+        assert rows[claim][0] == str(cells), claim
+    cells5 = load(tmp_path / "fig5" / "tdavq" / "seed0" / "checkpoint.npz").n_cells
+    assert rows["Open maze: cells after the first trials (Fig. 5a)"][0] == str(cells5)
+
+    # success rates from the per-trial log
+    peg = _success_last100(tmp_path / "peg" / "tdavq" / "seed0" / "metrics.csv")
+    assert rows["Peg-in-hole: success over the last 100 trials (Fig. 12)"] == (
+        f"{100 * peg:.0f} %",
+        "yes" if peg > 0.95 else "no",
+    )
+    m = _success_last100(tmp_path / "fig6" / "merge" / "seed0" / "metrics.csv")
+    n = _success_last100(tmp_path / "fig6" / "no-merge" / "seed0" / "metrics.csv")
+    assert rows["Critical maze: merging and no merging learn equally well (Fig. 8)"] == (
+        f"success over last 100: {m:.0%} vs {n:.0%}",
+        "yes" if abs(m - n) <= 0.05 else "no",
+    )
+    # Fig. 5b rows for both variants and both rules
+    for variant in ("tdavq", "early"):
+        (r,) = [r for r in summaries["fig5"]["runs"] if r["variant"] == variant]
+        for rule in ("frozen greedy", "learner's rule"):
+            when = r["trials"]
+            assert f"Open maze (Fig. 5b) after {when} trials, {rule}" in rows
+    assert rep.read_text().count("![") >= 10

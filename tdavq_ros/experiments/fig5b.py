@@ -86,8 +86,9 @@ def report_rows(runs_by_variant: dict[str, list[dict[str, Any]]]) -> list[tuple[
     """REPORT.md rows (claim, paper, ours, verdict) for Fig. 5b, per variant and rule."""
     out = []
     paper = "a new codeword inside it; then it leads to the goal"
-    for variant, when in (("tdavq", "1000"), ("early", "200")):
+    for variant in ("tdavq", "early"):
         runs = runs_by_variant.get(variant, [])
+        when = runs[0]["trials"] if runs else 0
         for rule, rp in (("frozen greedy", ""), ("learner's rule", "learner_")):
             if not runs or f"{rp}failed_before" not in runs[0]:
                 continue
@@ -114,13 +115,14 @@ def report_notes(runs_by_variant: dict[str, list[dict[str, Any]]]) -> list[str]:
     late, early = runs_by_variant.get("tdavq", []), runs_by_variant.get("early", [])
     if not late or "learner_failed_before" not in late[0]:
         return []
+    n_fail = sum(r["learner_failed_before"] > 0 for r in late)
     notes = [
         f"Fig. 5b, judged as the learner acts (ε = 0, decisions at cell changes, the bump "
-        f"rule in force): after 1000 trials {sum(r['learner_failed_before'] > 0 for r in late)}"
-        f"/{len(late)} seeds fail from any start (the frozen greedy rollout, which has no bump "
+        f"rule in force): after {late[0]['trials']} trials {n_fail}/{len(late)} seeds fail "
+        "from any start (the frozen greedy rollout, which has no bump "
         f"rule, fails in {sum(r['failed_before'] > 0 for r in late)}): the failed region the "
-        "paper extends from does not arise at 1000 trials here, so the protocol was also run "
-        "after 200 trials, where it does."
+        "paper extends from does not arise there, so the protocol was also run earlier"
+        + (f", after {early[0]['trials']} trials." if early else ".")
     ]
     if early and "learner_failed_before" in early[0]:
         fb, fa = _sum(early, "learner_failed_before"), _sum(early, "learner_failed_after")
@@ -128,8 +130,9 @@ def report_notes(runs_by_variant: dict[str, list[dict[str, Any]]]) -> list[str]:
         new = _sum(early, "learner_new_codewords_in_failed")
         cells = [(r["cells_before_extension"], r["cells_after_extension"]) for r in early]
         notes.append(
-            f"After 200 trials, 200 extra trials from the learner's failed region take its "
-            f"failing starts from {fb} to {fa} (summed over seeds); the control, 200 trials "
+            f"After {early[0]['trials']} trials, {early[0]['extension_trials']} extra trials "
+            "from the learner's failed region take its "
+            f"failing starts from {fb} to {fa} (summed over seeds); the control, as many trials "
             f"from the usual starts, to {ca}. New codewords inside the failed region: {new} "
             f"(cells before → after: {', '.join(f'{a}→{b}' for a, b in cells)}). So the "
             f"extra trials help ({'more' if fa < ca else 'no more'} than the control: {fa} "

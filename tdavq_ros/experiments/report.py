@@ -146,7 +146,9 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
         )
     g = _runs(summaries.get("grid-maze"), "grid")
     if g:
-        out.append(("Uniform grid on the critical maze: states", "about 1500", "1500", "same"))
+        n = np.median([r["cells"] for r in g])
+        same = "same" if 1200 <= n <= 1800 else "differs"
+        out.append(("Uniform grid on the critical maze: states", "about 1500", f"{n:.0f}", same))
         out.append(
             (
                 "Uniform grid: reaches the goal in 10,000 trials of ≤ 1000 steps",
@@ -185,7 +187,9 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
         out.append(("Peg-in-hole: cells", "–", _stat([r["cells"] for r in p]), ""))
     gp = _runs(summaries.get("grid-peg"), "grid")
     if gp:
-        out.append(("Fixed grid on peg-in-hole: states", "> 19,000", "19,456", "same"))
+        n = np.median([r["cells"] for r in gp])
+        same = "same" if n > 19000 else "differs"
+        out.append(("Fixed grid on peg-in-hole: states", "> 19,000", f"{n:,.0f}", same))
         out.append(
             (
                 "Fixed grid on peg-in-hole: successful insertions in 10,000 trials",
