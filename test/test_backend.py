@@ -126,16 +126,19 @@ def test_experiment_writes_only_under_its_out(tmp_path):
     assert "](fig7_cells.png)" in text  # links relative to the report, into the same folder
 
 
-def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path):
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend):
     """SIGINT to `tdavq sweep` mid-way: it stops (exit 130) leaving the finished runs on disk;
-    `--resume` then reads those back and runs only the others."""
+    `--resume` then reads those back and runs only the others. On Ray (a local Ray started by
+    the command) the in-flight tasks are cancelled, so nothing more is written."""
     import json
     import signal
     import time
 
     out = tmp_path / "sw"
     cmd = [str(BIN / "tdavq"), "sweep", "open_maze", "--set", "rho=0.01,0.05,0.1,0.2",
-           "--seeds", "2", "--trials", "800", "--jobs", "2", "--out", str(out)]  # fmt: skip
+           "--seeds", "2", "--trials", "800", "--jobs", "2", "--out", str(out),
+           "--backend", backend]  # fmt: skip
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     end = time.monotonic() + 120
     while time.monotonic() < end and not list(out.glob("*/seed*/summary.json")):
@@ -147,6 +150,8 @@ def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path):
     time.sleep(3.0)  # nothing goes on after the command has stopped
     assert {f.parent for f in out.glob("*/seed*/summary.json")} == finished
     assert 1 <= len(finished) < 8 and not (out / "SWEEP.md").exists()
+    if backend == "ray":
+        return  # resuming is the same code on both backends (test above): once is enough
     r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "sweep.json").read_text())
