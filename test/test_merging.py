@@ -11,7 +11,8 @@ def _runs(setting, cells, solved, stretch=1.05, n=10):
     return [
         {"setting": setting, "label": label, "cells": cells, "solved": i < solved,
          "greedy_stretch": stretch, "success_last100": 0.95, "max_cells": cells + 5,
-         "cells_on_path": 20, "final_steps": 70, "trials": 5000}
+         "cells_on_path": 20, "final_steps": 70, "trials": 5000, "seed": i,
+         "learner_reach": 1.0, "greedy_reach": 0.5}
         for i in range(n)
     ]  # fmt: skip
 
@@ -64,7 +65,10 @@ def test_merging_report_from_sweep_files(tmp_path):
         (tmp_path / study).mkdir()
         (tmp_path / study / "sweep.json").write_text(json.dumps(rows))
     text = write_merging(tmp_path).read_text()
-    assert "| no merging (reference) | 10 | 9/10 | 0.95 | 84 | 89 | 1.05 | 20 | 70 |" in text
+    assert (
+        "| no merging (reference) | 10 | 9/10 | 0.95 | 84 | 89 | 100% | 50% | 1.05 | 20 | 70 |"
+        in text
+    )
     assert "| rho=0.2,merge_every=100 | 10 | 9/10 |" in text and "5000 trials" in text
     assert (tmp_path / "frontier.png").stat().st_size > 1000
     assert (tmp_path / "readings.png").stat().st_size > 1000

@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from tdavq_ros import plots
-from tdavq_ros.experiments.sweep import label, run_sweep
+from tdavq_ros.core import load
+from tdavq_ros.experiments.sweep import label, run_sweep, sweep_config
+from tdavq_ros.training.runner import learner_rollout
 
 TASK = "critical_maze"
 STUDIES: dict[str, dict[str, list[Any]]] = {
@@ -58,15 +60,33 @@ def run_merging(
 
 
 def _load(out: Path, study: str) -> dict[str, list[dict[str, Any]]]:
-    """A study's runs by setting label (runs that failed left out)."""
+    """A study's runs by setting label (runs that failed left out); a run summarized before
+    ``learner_reach`` existed gets it from its checkpoint."""
     f = out / study / "sweep.json"
     if not f.exists():
         return {}
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in json.loads(f.read_text()):
-        if "error" not in r:
-            groups.setdefault(r["label"] or "defaults", []).append(r)
+        if "error" in r:
+            continue
+        ckpt = out / study / (r["label"] or "defaults") / f"seed{r['seed']}" / "checkpoint.npz"
+        if "learner_reach" not in r and ckpt.exists():
+            r["learner_reach"] = _learner_reach(ckpt, r["setting"])
+        groups.setdefault(r["label"] or "defaults", []).append(r)
     return groups
+
+
+def _learner_reach(ckpt: Path, setting: dict[str, Any]) -> float:
+    """Share of the start line from which the saved learner, acting at epsilon 0, arrives."""
+    cfg = sweep_config(TASK, setting, None)
+    agent, world = load(ckpt), cfg.make_world()
+    try:
+        task, n = cfg.make_task(), 4 * len(world.starts) + 200
+        ok = [learner_rollout(world, task, agent, n, options={"start": st})[0]
+              for st in world.starts]  # fmt: skip
+    finally:
+        world.close()
+    return float(np.mean(ok))
 
 
 def _vals(rs: list[dict[str, Any]], key: str) -> list[float]:
@@ -91,9 +111,9 @@ def _solved(rs: list[dict[str, Any]]) -> int:
 
 
 HEADER = [
-    "| setting | seeds | solved | last-100 success | cells | peak cells | greedy path / shortest "
-    "| cells on the greedy path | final steps |",
-    "|---|---|---|---|---|---|---|---|---|",
+    "| setting | seeds | solved | last-100 success | cells | peak cells | learner arrives "
+    "| greedy arrives | greedy path / shortest | cells on the greedy path | final steps |",
+    "|---|---|---|---|---|---|---|---|---|---|---|",
 ]
 
 
@@ -101,6 +121,7 @@ def _row(name: str, rs: list[dict[str, Any]]) -> str:
     return (
         f"| {name} | {len(rs)} | {_solved(rs)}/{len(rs)} | {_cell(rs, 'success_last100', '{:.2f}')}"
         f" | {_cell(rs, 'cells', '{:.0f}')} | {_cell(rs, 'max_cells', '{:.0f}')} | "
+        f"{_cell(rs, 'learner_reach', '{:.0%}')} | {_cell(rs, 'greedy_reach', '{:.0%}')} | "
         f"{_cell(rs, 'greedy_stretch', '{:.2f}')} | {_cell(rs, 'cells_on_path', '{:.0f}')} | "
         f"{_cell(rs, 'final_steps', '{:.0f}')} |"
     )
@@ -184,7 +205,10 @@ def write_merging(out: Path) -> Path:
         "",
         f"Every row: seeds of {'/'.join(map(str, budgets)) or '?'} trials; medians (min–max) "
         "over seeds. Solved: "
-        "≥ 90 % success over a seed's last 100 trials. Greedy path: the frozen greedy policy "
+        "≥ 90 % success over a seed's last 100 trials. Arrives: the share of the start line "
+        "from which the final policy reaches the goal, acting as the learner does at ε = 0 "
+        "(bump rule in force) or as a frozen greedy policy (argmax every step, a bump changes "
+        "nothing). Greedy path: the frozen greedy policy "
         "from every start of the start line, its length over the shortest path (median over "
         f"starts that reach the goal). Paper: {PAPER['no_merge']} cells without merging, just "
         f"over {PAPER['merge']} with it, about {PAPER['on_path']} cells on the greedy path.",

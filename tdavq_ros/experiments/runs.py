@@ -17,7 +17,7 @@ import numpy as np
 
 from tdavq_ros import plots
 from tdavq_ros.training import run_config
-from tdavq_ros.training.runner import greedy_rollout, train
+from tdavq_ros.training.runner import greedy_rollout, learner_rollout, train
 
 SOLVED = 0.9  # success rate over a seed's last 100 trials that counts as solved
 
@@ -58,7 +58,13 @@ def maze_extras(cfg, agent, world) -> dict[str, Any]:
         if ok:
             lengths.append(n / max(world.shortest_path(st), 1))
             visited.append(len({agent.cell_of(p) for p in path}))
+    learner = [
+        learner_rollout(world, task, agent, max_steps=4 * len(world.starts) + 200,
+                        options={"start": st})[0]
+        for st in world.starts
+    ]  # fmt: skip
     return {
+        "learner_reach": float(np.mean(learner)),
         "greedy_reach": float(np.mean(reached)),
         "greedy_stretch": float(np.median(lengths)) if lengths else float("nan"),
         "cells_on_path": float(np.median(visited)) if visited else float("nan"),
