@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 
@@ -249,3 +250,49 @@ def test_sim_publishes_its_world_once_latched(tmp_path):
     assert m.info.origin.position.x == pytest.approx(x0 * unit)
     np.testing.assert_array_equal(np.array(m.data).reshape(occ.shape) == 100, occ)
     assert occ.any() and not occ.all()
+
+
+def test_sim_real_time_moves_while_commanded_and_stops_at_cmd_timeout(tmp_path):
+    """One North command, then silence: the real-time sim steps at its rate while the command
+    is fresh and stops cmd_timeout later, though the way North stays free for longer."""
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+
+    from sim_bridge.worlds import from_param_file
+
+    rate, timeout = 20.0, 0.25  # ~5 steps of 1 unit before the command goes stale
+    world = from_param_file(str(run_config.config_dir() / "open_maze.yaml"))
+    try:  # a seed whose start has at least 9 free cells North (the column x < 4 is free)
+        for seed in range(200):
+            obs, _ = world.reset(seed=seed)
+            x, y = obs["pose"] / world.unit
+            if x < 4 and y < 1:
+                break
+        else:
+            pytest.fail("no start at the bottom of the free column")
+    finally:
+        world.close()
+    dom = new_domain()
+    sim = start("sim", ["-p", f"seed:={seed}", "-p", f"rate:={rate}", "-p",
+                        f"cmd_timeout:={timeout}"], dom, tmp_path / "sim.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            poses = []
+            node.create_subscription(PoseStamped, "pose",
+                                     lambda m: poses.append((time.monotonic(), m.pose.position.y)),
+                                     ros_io.SENSOR_QOS)  # fmt: skip
+            pub = node.create_publisher(TwistStamped, "cmd_vel", ros_io.COMMAND_QOS)
+            assert spin_until(ex, lambda: len(poses) > 3 and pub.get_subscription_count(), 30)
+            cmd = TwistStamped()
+            cmd.twist.linear.y = 0.5
+            sent = time.monotonic()
+            pub.publish(cmd)
+            spin_for(ex, 2.0)
+    finally:
+        sim.stop()
+    after = [(t, py) for t, py in poses if t >= sent]
+    ys = [py / 0.5 for _, py in after]
+    moves = sum(b > a + 0.5 for a, b in itertools.pairwise(ys))
+    assert 2 <= moves <= timeout * rate + 2, (moves, ys)
+    last_move = max(t for (_, a), (t, b) in itertools.pairwise(after) if b / 0.5 > a / 0.5 + 0.5)
+    assert last_move - sent <= timeout + 0.3 and after[-1][0] - last_move >= 1.2
+    assert ys[-1] < y + 9  # stopped by the timeout, not by a wall
