@@ -166,6 +166,21 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from tdavq_ros.experiments.paper import EXPERIMENTS
+    from tdavq_ros.experiments.report import load_summaries, write
+
+    out = Path(args.dir)
+    summaries = load_summaries(out, list(EXPERIMENTS))
+    if not summaries:
+        raise ValueError(f"{out}: no <experiment>/summary.json to report on")
+    seeds = max(s["seeds"] for s in summaries.values())
+    wall = sum(s["wall_s"] for s in summaries.values())
+    quick = any(s.get("quick") for s in summaries.values())
+    print(f"report: {write(out, summaries, wall, seeds, quick)}")
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from tdavq_ros.experiments.sweep import parse_sets, run_sweep
 
@@ -286,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output folder")
     r.add_argument("--quick", action="store_true", help="few trials: a smoke run")
     r.set_defaults(run=_reproduce)
+
+    rp = sub.add_parser("report", help="rewrite REPORT.md from the summaries already in DIR")
+    rp.add_argument("dir", nargs="?", default="runs/reproduce", help="a reproduce --out folder")
+    rp.set_defaults(run=_report)
 
     w = sub.add_parser("sweep", help="a grid of settings x seeds on one task: SWEEP.md")
     w.add_argument("task", help="task parameter file or built-in task name")

@@ -72,3 +72,32 @@ def test_merging_report_from_sweep_files(tmp_path):
     assert "| rho=0.2,merge_every=100 | 10 | 9/10 |" in text and "5000 trials" in text
     assert (tmp_path / "frontier.png").stat().st_size > 1000
     assert (tmp_path / "readings.png").stat().st_size > 1000
+
+
+def test_tdavq_report_rewrites_the_report_with_the_merging_study(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    docs = Path(__file__).parent.parent / "docs" / "reproduction"
+    for name in ("fig6", "peg"):
+        (tmp_path / name).mkdir()
+        shutil.copy(docs / name / "summary.json", tmp_path / name / "summary.json")
+    m = tmp_path / "merging"
+    for study, rows in (("reference", _runs({"merge_every": 0}, 84, 9)),
+                        ("frontier", _runs({"rho": 0.2, "merge_every": 100}, 70, 9))):  # fmt: skip
+        (m / study).mkdir(parents=True)
+        (m / study / "sweep.json").write_text(json.dumps(rows))
+    write_merging(m)
+    tdavq = Path(sys.executable).parent / "tdavq"
+    r = subprocess.run([str(tdavq), "report", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "REPORT.md").read_text()
+    assert "Critical maze with merging: cells after 5000 trials" in text  # from fig6's summary
+    assert "### Merge frontier" in text and "](merging/frontier.png)" in text
+    assert "| rho=0.2,merge_every=100 | 10 | 9/10 |" in text
+    r = subprocess.run([str(tdavq), "report", str(tmp_path / "nothing")], capture_output=True,
+                       text=True)  # fmt: skip
+    assert r.returncode == 2 and "no <experiment>/summary.json" in r.stderr
+    assert "Traceback" not in r.stderr

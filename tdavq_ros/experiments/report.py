@@ -232,6 +232,7 @@ def write(
         for png in sorted((out / dirs[name]).glob("*.png")):
             lines.append(f"![{name}: {png.stem}]({rel}{png.name})")
     lines += ["", "## Where ours differs, and why", ""] + [f"- {n}" for n in notes(summaries)]
+    lines += _merging_section(out)
     lines += ["", "## Per experiment", ""]
     for name, s in summaries.items():
         lines.append(
@@ -292,3 +293,13 @@ def notes(summaries: dict[str, dict[str, Any]]) -> list[str]:
             "the 0.2-unit clearance and the 1-unit chamfer (the paper's clearance is zero)."
         )
     return out
+
+
+def _merging_section(out: Path) -> list[str]:
+    """MERGING.md (``tdavq experiment merging --out <report>/merging``) inside the report:
+    headings one level down, links into its folder."""
+    f = out / "merging" / "MERGING.md"
+    if not f.exists():
+        return []
+    text = f.read_text().replace("](", "](merging/")
+    return ["", *("#" + line if line.startswith("#") else line for line in text.splitlines())]
