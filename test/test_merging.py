@@ -6,11 +6,12 @@ import json
 from tdavq_ros.experiments.merging import frontier_verdict, readings_verdict, write_merging
 
 
-def _runs(setting, cells, solved, stretch=1.05, n=10):
+def _runs(setting, cells, solved, stretch=1.05, n=10, worst=0.95):
     label = ",".join(f"{k}={v}" for k, v in setting.items())
     return [
         {"setting": setting, "label": label, "cells": cells, "solved": i < solved,
-         "greedy_stretch": stretch, "success_last100": 0.95, "max_cells": cells + 5,
+         "greedy_stretch": stretch, "success_last100": 0.95 if i else worst,
+         "max_cells": cells + 5,
          "cells_on_path": 20, "final_steps": 70, "trials": 5000, "seed": i,
          "learner_reach": 1.0, "greedy_reach": 0.5}
         for i in range(n)
@@ -24,11 +25,16 @@ def test_frontier_picks_the_fewest_cells_that_still_learn():
         "rho=0.2,merge_every=500": _runs({"rho": 0.2, "merge_every": 500}, 68, 8),
         "rho=0.5,merge_every=500": _runs({"rho": 0.5, "merge_every": 500}, 40, 3),
         "rho=0.1,merge_every=500": _runs({"rho": 0.1, "merge_every": 500}, 60, 9, stretch=1.4),
+        "rho=0.3,merge_every=500": _runs({"rho": 0.3, "merge_every": 500}, 50, 9, worst=0.3),
     }
     (text,) = frontier_verdict(ref, groups)
-    # rho 0.5 solves too few, rho 0.1 has too long a path: rho 0.2 (8 >= 9 - 1) with 68 cells
+    # rho 0.5 solves too few, rho 0.1 has too long a path, rho 0.3 has a seed far below the
+    # worst one without merging (0.3 < 0.95 - 0.1): rho 0.2 (8 >= 9 - 1) with 68 cells
     assert "is rho=0.2,merge_every=500: 68 cells against 84 without merging (19 % fewer)" in text
-    assert "learn worse: rho=0.5,merge_every=500; rho=0.1,merge_every=500" in text
+    assert (
+        "learn worse: rho=0.5,merge_every=500; rho=0.1,merge_every=500; rho=0.3,merge_every=500"
+        in text
+    )
     (none,) = frontier_verdict(ref, {"rho=0.5,merge_every=100": groups["rho=0.5,merge_every=500"]})
     assert none.startswith("Merging every 500 trials: no ρ learns as well")
 

@@ -128,19 +128,23 @@ def _row(name: str, rs: list[dict[str, Any]]) -> str:
 
 
 def frontier_verdict(ref: list[dict[str, Any]], groups: dict[str, list[dict]]) -> list[str]:
-    """Per merge schedule, the setting with the fewest cells that learns as well as no merging
-    (seeds solved at most one below it, median greedy path within STRETCH_TARGET)."""
+    """Per merge schedule, the setting with the fewest cells that learns as well as no merging:
+    seeds solved at most one below it, no seed's last-100 success more than 0.1 below the worst
+    seed without merging, median greedy path within STRETCH_TARGET."""
     if not ref or not groups:
         return []
     out = []
     need = _solved(ref) - 1
+    floor = min(_vals(ref, "success_last100")) - 0.1
     ref_cells = _med(ref, "cells")
     for every in sorted({r["setting"]["merge_every"] for rs in groups.values() for r in rs}):
         sub = {k: rs for k, rs in groups.items() if rs[0]["setting"]["merge_every"] == every}
         good = {
             k: rs
             for k, rs in sub.items()
-            if _solved(rs) >= need and _med(rs, "greedy_stretch") <= STRETCH_TARGET
+            if _solved(rs) >= need
+            and min(_vals(rs, "success_last100")) >= floor
+            and _med(rs, "greedy_stretch") <= STRETCH_TARGET
         }
         if not good:
             out.append(f"Merging every {every} trials: no ρ learns as well as no merging.")
@@ -150,7 +154,8 @@ def frontier_verdict(ref: list[dict[str, Any]], groups: dict[str, list[dict]]) -
         lost = [k for k in sub if k not in good]
         out.append(
             f"Merging every {every} trials: the fewest cells while learning as well as no "
-            f"merging ({_solved(ref)}/{len(ref)} solved, path within {STRETCH_TARGET}) is "
+            f"merging ({_solved(ref)}/{len(ref)} solved, worst seed {floor + 0.1:.0%}, path "
+            f"within {STRETCH_TARGET}) is "
             f"{best}: {c:.0f} cells against {ref_cells:.0f} without merging "
             f"({100 * (1 - c / ref_cells):.0f} % fewer), {_solved(good[best])}/"
             f"{len(good[best])} solved."
