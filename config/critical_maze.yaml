@@ -33,7 +33,7 @@ tdavq_planner:
       kind: tdavq
       chi: 0.4
       delta: 1.5
-      rho: 0.01
+      rho: 0.2
       alpha: 0.2
       gamma: 0.95
       lam: 0.8
