@@ -33,15 +33,15 @@ def test_ablation_lineup_runs_its_options_and_counts_lucky_successes(tmp_path):
     runs = {r["peer"]: r for r in json.loads((tmp_path / "peers.json").read_text())}
     expected = {
         "TD-AVQ": ("epsilon", "cell"),
-        "TD-AVQ, no persistence": ("epsilon", "none"),
-        "TD-AVQ, ez μ=2": ("ez", "cell"),
+        "TD-AVQ no persistence": ("epsilon", "none"),
+        "TD-AVQ ez mu=2": ("ez", "cell"),
         "uniform grid": ("epsilon", "cell"),
-        "grid, ez μ=2": ("ez", "cell"),
-        "grid, ez μ=1.5": ("ez", "cell"),
-        "tiles 5x, ez μ=2": ("ez", "cell"),
+        "grid ez mu=2": ("ez", "cell"),
+        "grid ez mu=1.5": ("ez", "cell"),
+        "tiles 5x ez mu=2": ("ez", "cell"),
     }
     assert {n: (r["exploration"], r["persistence"]) for n, r in runs.items()} == expected
-    assert runs["grid, ez μ=1.5"]["ez_mu"] == 1.5 and runs["grid, ez μ=2"]["ez_mu"] == 2.0
+    assert runs["grid ez mu=1.5"]["ez_mu"] == 1.5 and runs["grid ez mu=2"]["ez_mu"] == 2.0
     text = rep.read_text()
     for name in runs:
         ok = np.load(tmp_path / "critical_maze" / name.replace(" ", "_").replace(",", "")

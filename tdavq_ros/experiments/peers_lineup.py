@@ -75,17 +75,17 @@ def ablation_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     return [
         Peer("TD-AVQ", "tdavq"),
         Peer(
-            "TD-AVQ, no persistence",
+            "TD-AVQ no persistence",
             "tdavq",
             learner={"persistence": "none"},
             note="re-decides every step inside a cell (an ablation)",
         ),
-        Peer("TD-AVQ, ez μ=2", "tdavq", learner=EZ),
+        Peer("TD-AVQ ez mu=2", "tdavq", learner=EZ),
         Peer("uniform grid", "grid"),
-        Peer("grid, ez μ=2", "grid", learner=EZ),
-        Peer("grid, ez μ=1.5", "grid", learner={**EZ, "ez_mu": 1.5}),
+        Peer("grid ez mu=2", "grid", learner=EZ),
+        Peer("grid ez mu=1.5", "grid", learner={**EZ, "ez_mu": 1.5}),
         Peer(
-            f"tiles {k}x, ez μ=2",
+            f"tiles {k}x ez mu=2",
             "tiles",
             learner=EZ,
             tiles={"tile": tuple(k * cell), "n_tilings": 8},
