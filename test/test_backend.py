@@ -126,8 +126,9 @@ def test_experiment_writes_only_under_its_out(tmp_path):
     assert "](fig7_cells.png)" in text  # links relative to the report, into the same folder
 
 
-@pytest.mark.parametrize("backend", ["local", "ray"])
-def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend):
+@pytest.mark.parametrize("backend, sig", [("local", "SIGINT"), ("local", "SIGTERM"),
+                                          ("ray", "SIGINT")])  # fmt: skip
+def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend, sig):
     """SIGINT to `tdavq sweep` mid-way: it stops (exit 130) leaving the finished runs on disk;
     `--resume` then reads those back and runs only the others. On Ray (a local Ray started by
     the command) the in-flight tasks are cancelled, so nothing more is written."""
@@ -143,14 +144,14 @@ def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend
     end = time.monotonic() + 120
     while time.monotonic() < end and not list(out.glob("*/seed*/summary.json")):
         time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
+    p.send_signal(getattr(signal, sig))  # SIGTERM (kill, a scheduler) stops it as Ctrl-C does
     assert p.wait(60) == 130
     assert "interrupted" in p.stderr.read()
     finished = {f.parent for f in out.glob("*/seed*/summary.json")}
     time.sleep(3.0)  # nothing goes on after the command has stopped
     assert {f.parent for f in out.glob("*/seed*/summary.json")} == finished
     assert 1 <= len(finished) < 8 and not (out / "SWEEP.md").exists()
-    if backend == "ray":
+    if (backend, sig) != ("local", "SIGINT"):
         return  # resuming is the same code on both backends (test above): once is enough
     r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

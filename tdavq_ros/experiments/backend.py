@@ -79,8 +79,9 @@ def _local(runs: list[Run], workers: int, finished: Callable) -> None:
     # forkserver: workers fork from a clean server process, not from this one (which may hold
     # threads: a Ray driver, a writer thread), so nothing half-copied reaches them
     ctx = multiprocessing.get_context("forkserver")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=ctx)
-    try:
+    pool = None
+    try:  # an interrupt while the pool starts must stop its workers too
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=ctx)
         futs = {pool.submit(r.fn, *r.args): r for r in runs}
         for f in as_completed(futs):
             run = futs[f]
@@ -91,9 +92,10 @@ def _local(runs: list[Run], workers: int, finished: Callable) -> None:
     except KeyboardInterrupt:
         # stop the runs in flight too (their summary.json is written only at their end, so
         # --resume runs them again), then drop the queued ones
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        if pool is not None:
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
 

@@ -33,7 +33,7 @@ STUDIES: dict[str, dict[str, list[Any]]] = {
     "reference": {"merge_every": [0]},
     "frontier": {"rho": [0.0, 0.01, 0.05, 0.1, 0.2, 0.5], "merge_every": [100, 500]},
     "readings-chi": {"chi_signal": ["discounted", "td_error"], "merge_every": [0, 500]},
-    "readings-cost": {"step_reward": [-0.05, -0.1], "merge_every": [0, 500]},
+    "readings-cost": {"step_reward": [-0.1], "merge_every": [0, 500]},
 }
 STRETCH_TARGET = 1.25  # greedy path / shortest path that counts as a good path (the issue's)
 PAPER = {"no_merge": 204, "merge": 90, "on_path": 15}
