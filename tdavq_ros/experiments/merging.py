@@ -143,7 +143,7 @@ def frontier_verdict(ref: list[dict[str, Any]], groups: dict[str, list[dict]]) -
             k: rs
             for k, rs in sub.items()
             if _solved(rs) >= need
-            and min(_vals(rs, "success_last100")) >= floor
+            and min(_vals(rs, "success_last100")) >= floor - 1e-9  # 0.8 - 0.1 < 0.7 in floats
             and _med(rs, "greedy_stretch") <= STRETCH_TARGET
         }
         if not good:
