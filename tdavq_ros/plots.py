@@ -338,3 +338,42 @@ def spread(
     if points:
         ax.legend(fontsize=7, loc="best")
     _save(fig, path)
+
+
+def frontier(
+    rows: Sequence[tuple[str, str, Sequence[float], float]],
+    path: str | os.PathLike[str],
+    title: str,
+    ylabel: str,
+    reference: tuple[Sequence[float], float] | None = None,
+) -> None:
+    """One point per setting: median cells (bar: min-max over seeds) against one number per
+    setting (e.g. seeds solved); ``rows`` = (series, point label, cells, y), one marker and
+    colour per series (e.g. a merge schedule), the point label written beside it; the
+    reference (e.g. no merging) as a black star."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    series = list(dict.fromkeys(r[0] for r in rows))
+    marks = "osD^v"
+    for k, name in enumerate(series):
+        pts = [r for r in rows if r[0] == name]
+        for i, (_, lab, cells, y) in enumerate(pts):
+            c = np.asarray(cells, float)
+            m = float(np.median(c))
+            ax.errorbar(m, y, xerr=[[m - c.min()], [c.max() - m]], fmt=marks[k % len(marks)],
+                        color=f"C{k}", capsize=3, label=name if i == 0 else None)  # fmt: skip
+            ax.annotate(lab, (m, y), textcoords="offset points", xytext=(4, 4 + 6 * k),
+                        fontsize=7, color=f"C{k}")  # fmt: skip
+    if reference is not None:
+        c = np.asarray(reference[0], float)
+        m = float(np.median(c))
+        ax.errorbar(m, reference[1], xerr=[[m - c.min()], [c.max() - m]], fmt="*", ms=12,
+                    color="k", capsize=3, label="no merging")  # fmt: skip
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("cells at the end (median, bar: min–max over seeds)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    _save(fig, path)

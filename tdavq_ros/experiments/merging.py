@@ -227,12 +227,14 @@ def write_merging(out: Path) -> Path:
     lines += [_row(k, rs) for k, rs in front.items()]
     lines += ["", *[f"- {v}" for v in frontier_verdict(ref, front)], ""]
     if front:
-        pts = {k: (_vals(rs, "cells"), _vals(rs, "greedy_stretch")) for k, rs in front.items()}
-        if ref:
-            pts = {"no merging": (_vals(ref, "cells"), _vals(ref, "greedy_stretch")), **pts}
-        pts = {k: v for k, v in pts.items() if len(v[0]) and len(v[1])}
-        plots.spread(pts, out / "frontier.png", "Merge frontier: cells against path length",
-                     "cells at the end", "greedy path / shortest path")  # fmt: skip
+        rows = [
+            (f"merge every {rs[0]['setting']['merge_every']}", f"ρ={rs[0]['setting']['rho']:g}",
+             _vals(rs, "cells"), _solved(rs))
+            for rs in front.values()
+        ]  # fmt: skip
+        plots.frontier(rows, out / "frontier.png", "Merge frontier on the critical maze",
+                       f"seeds solved (of {len(next(iter(front.values())))})",
+                       (_vals(ref, "cells"), _solved(ref)) if ref else None)  # fmt: skip
         lines += ["![merge frontier](frontier.png)", ""]
     lines += ["## Finer partitions: other readings of the append test", "", *HEADER]
     if ref:
