@@ -66,13 +66,17 @@ def _load(out: Path, study: str) -> dict[str, list[dict[str, Any]]]:
     if not f.exists():
         return {}
     groups: dict[str, list[dict[str, Any]]] = {}
-    for r in json.loads(f.read_text()):
+    rows, added = json.loads(f.read_text()), False
+    for r in rows:
         if "error" in r:
             continue
         ckpt = out / study / (r["label"] or "defaults") / f"seed{r['seed']}" / "checkpoint.npz"
         if "learner_reach" not in r and ckpt.exists():
             r["learner_reach"] = _learner_reach(ckpt, r["setting"])
+            added = True
         groups.setdefault(r["label"] or "defaults", []).append(r)
+    if added:  # kept, so the table can be rewritten where the checkpoints are not (docs/)
+        f.write_text(json.dumps(rows, indent=1))
     return groups
 
 
