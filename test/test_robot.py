@@ -218,7 +218,9 @@ def test_fuzzer_at_1khz_cannot_hurt_the_learner(tmp_path):
     assert np.all(np.isfinite(a.q)) and np.all(np.isfinite(a.codewords))
     xy = a.codewords[:, :2] / 0.5  # units
     assert np.all((xy >= -1.0) & (xy <= 21.0)), xy
-    assert a.total_steps > 50
+    # it kept learning through the flood (a 50 Hz task over ~4 s: ~200 ticks unloaded; 39 were
+    # seen with two sweeps running beside the suite, so the bound leaves room for a busy host)
+    assert a.total_steps > 20
 
 
 def _silent_reset_server(node, silent_calls: int):
