@@ -215,6 +215,8 @@ def write(
     each experiment's files are, relative to ``out`` (default: ``out/<name>``)."""
     dirs = {n: (dirs or {}).get(n, n) for n in summaries}
     mode = " (quick mode: fewer trials, numbers not comparable)" if quick else ""
+    fewer = [f"{n}: {s['seeds']}" for n, s in summaries.items() if s.get("seeds", seeds) != seeds]
+    mode = (f" per experiment ({', '.join(fewer)})" if fewer else "") + mode
     lines = [
         "# TD-AVQ reproduction report",
         "",
