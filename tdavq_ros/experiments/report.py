@@ -263,15 +263,20 @@ def notes(summaries: dict[str, dict[str, Any]]) -> list[str]:
     m = _runs(summaries.get("fig6"), "merge")
     n = _runs(summaries.get("fig6"), "no-merge")
     if m and n:
+        cm = np.median([r["cells"] for r in m])
+        cn = np.median([r["cells"] for r in n])
+        pairs = [(a["cells"], b["cells"]) for a in m for b in n if a["seed"] == b["seed"]]
+        more = sum(a > b for a, b in pairs)
         out.append(
-            "Cell counts: ours stay near "
-            f"{np.median([r['cells'] for r in n]):.0f} without merging (paper: 204) and "
-            f"{np.median([r['cells'] for r in m]):.0f} with it (paper: just over 90). Codewords "
-            "are appended only where the reward varies inside a cell, and with our rewards "
-            "(goal +1, bump −0.5, nothing else) that is along walls, the barrier and the "
-            "opening: the partition is coarse from the start, so merging (ρ = 0.01) removes "
-            "few cells, and in independent runs it can end with a few more cells than a run "
-            "without merging. Both learn equally well, as the paper says."
+            f"Cell counts: ours stay near {cn:.0f} without merging (paper: 204) and "
+            f"{cm:.0f} with it (paper: just over 90), {100 * (1 - cm / cn):.0f} % fewer where "
+            "the paper has 56 % fewer. Codewords are appended only where the reward varies "
+            "inside a cell, and with our rewards (goal +1, bump −0.5, nothing else) that is "
+            "along walls, the barrier and the opening: the partition is coarse from the start, "
+            "so merging has less to remove"
+            + (f"; in {more} of {len(pairs)} seeds it even ends with more cells" if more else "")
+            + ". How much it removes depends on ρ: see the merge frontier below. Both learn "
+            "equally well, as the paper says."
         )
     f = _runs(summaries.get("fig6"), "faithful")
     if f:
