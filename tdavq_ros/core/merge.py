@@ -27,8 +27,8 @@ def merge_candidates(cw: np.ndarray, q: np.ndarray, config: LearnerConfig) -> li
     if config.merge_metric == "mean":
         diff = diff / q.shape[1]
     ok = unique & (diff <= config.rho)
-    if config.merge_pair == "mutual":
-        ok &= nn[nn] == np.arange(m)
+    if config.merge_pair == "mutual":  # c_i is c_j's unique nearest neighbour too
+        ok &= (nn[nn] == np.arange(m)) & unique[nn]
     return [(int(i), int(nn[i])) for i in np.flatnonzero(ok)]
 
 
