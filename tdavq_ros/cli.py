@@ -13,8 +13,7 @@ from pathlib import Path
 def _train(args: argparse.Namespace) -> int:
     from tdavq_ros import plots
     from tdavq_ros.core import load
-    from tdavq_ros.experiments.paper import plot_partition
-    from tdavq_ros.experiments.runs import summarize
+    from tdavq_ros.experiments.runs import plot_partition, summarize
     from tdavq_ros.training import run_config
     from tdavq_ros.training.runner import train
     from tdavq_ros.training.trial_log import read_metrics

@@ -22,6 +22,7 @@ Implementation notes that change nothing in the algorithm:
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -35,6 +36,21 @@ SPARSE_MIN_PAIRS = 16384  # ... and only in tables this big (smaller: the dense 
 def ez_duration(rng: np.random.Generator, config: LearnerConfig) -> int:
     """ez-greedy's repeat length: n >= 1 with p(n) proportional to n^-ez_mu, capped at ez_max."""
     return min(int(rng.zipf(config.ez_mu)), config.ez_max)
+
+
+def explore(agent: Any, ez: bool) -> int:
+    """The exploring half of (ez-)epsilon-greedy, shared by every learner: the repeated action
+    while an ez run lasts (``total_steps < ez_until``), else with probability epsilon a uniform
+    action (with ez-greedy it starts a run of ``ez_duration`` steps); -1: act greedily."""
+    if ez and agent.total_steps < agent.ez_until:
+        return agent.ez_u
+    if agent.epsilon > 0.0 and agent.rng.random() < agent.epsilon:
+        u = int(agent.rng.integers(agent.config.n_actions))
+        if ez:
+            agent.ez_u = u
+            agent.ez_until = agent.total_steps + ez_duration(agent.rng, agent.config)
+        return u
+    return -1
 
 
 class TDLearner:
@@ -279,13 +295,8 @@ class TDLearner:
 
     def _policy(self, c: int) -> int:
         """epsilon-greedy on Q(c, .); with ez-greedy, an exploratory action repeats."""
-        if self._ez and self.total_steps < self.ez_until:
-            return self.ez_u
-        if self.epsilon > 0.0 and self.rng.random() < self.epsilon:
-            u = int(self.rng.integers(self.config.n_actions))
-            if self._ez:
-                self.ez_u = u
-                self.ez_until = self.total_steps + ez_duration(self.rng, self.config)
+        u = explore(self, self._ez)
+        if u >= 0:
             return u
         row = self._q[c].tolist()
         best = max(row)

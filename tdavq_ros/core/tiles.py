@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .config import LearnerConfig
-from .learner import ez_duration
+from .learner import explore
 
 TRACE_CUTOFF = 1e-8
 
@@ -127,14 +127,8 @@ class TileSarsa:
 
     def _policy(self, f: np.ndarray) -> int:
         """epsilon-greedy (or ez-greedy: an exploratory action repeats, see TDLearner)."""
-        ez = self.config.exploration == "ez"
-        if ez and self.total_steps < self.ez_until:
-            return self.ez_u
-        if self.epsilon > 0 and self.rng.random() < self.epsilon:
-            u = int(self.rng.integers(self.config.n_actions))
-            if ez:
-                self.ez_u = u
-                self.ez_until = self.total_steps + ez_duration(self.rng, self.config)
+        u = explore(self, self.config.exploration == "ez")
+        if u >= 0:
             return u
         q = self._q(f)
         best = np.flatnonzero(q == q.max())

@@ -25,8 +25,8 @@ import numpy as np
 
 from tdavq_ros import plots
 from tdavq_ros.core import load
-from tdavq_ros.experiments.sweep import label, run_sweep, sweep_config
-from tdavq_ros.training.runner import learner_rollout
+from tdavq_ros.experiments.runs import learner_reach
+from tdavq_ros.experiments.sweep import label, median_range, run_sweep, sweep_config
 
 TASK = "critical_maze"
 STUDIES: dict[str, dict[str, list[Any]]] = {
@@ -83,14 +83,11 @@ def _load(out: Path, study: str) -> dict[str, list[dict[str, Any]]]:
 def _learner_reach(ckpt: Path, setting: dict[str, Any]) -> float:
     """Share of the start line from which the saved learner, acting at epsilon 0, arrives."""
     cfg = sweep_config(TASK, setting, None)
-    agent, world = load(ckpt), cfg.make_world()
+    world = cfg.make_world()
     try:
-        task, n = cfg.make_task(), 4 * len(world.starts) + 200
-        ok = [learner_rollout(world, task, agent, n, options={"start": st})[0]
-              for st in world.starts]  # fmt: skip
+        return learner_reach(cfg, load(ckpt), world)
     finally:
         world.close()
-    return float(np.mean(ok))
 
 
 def _vals(rs: list[dict[str, Any]], key: str) -> list[float]:
@@ -103,11 +100,7 @@ def _med(rs: list[dict[str, Any]], key: str) -> float:
 
 
 def _cell(rs: list[dict[str, Any]], key: str, fmt: str) -> str:
-    v = _vals(rs, key)
-    if not v:
-        return "–"
-    med, lo, hi = float(np.median(v)), min(v), max(v)
-    return fmt.format(med) if lo == hi else f"{fmt.format(med)} ({fmt.format(lo)}–{fmt.format(hi)})"
+    return median_range(_vals(rs, key), fmt)
 
 
 def _solved(rs: list[dict[str, Any]]) -> int:

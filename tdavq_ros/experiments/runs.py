@@ -58,18 +58,23 @@ def maze_extras(cfg, agent, world) -> dict[str, Any]:
         if ok:
             lengths.append(n / max(world.shortest_path(st), 1))
             visited.append(len({agent.cell_of(p) for p in path}))
-    learner = [
-        learner_rollout(world, task, agent, max_steps=4 * len(world.starts) + 200,
-                        options={"start": st})[0]
-        for st in world.starts
-    ]  # fmt: skip
     return {
-        "learner_reach": float(np.mean(learner)),
+        "learner_reach": learner_reach(cfg, agent, world),
         "greedy_reach": float(np.mean(reached)),
         "greedy_stretch": float(np.median(lengths)) if lengths else float("nan"),
         "cells_on_path": float(np.median(visited)) if visited else float("nan"),
         "lattice_states": len(world._lattice_in((0.0, 0.0, world.width, world.height))),
     }
+
+
+def learner_reach(cfg, agent, world) -> float:
+    """Share of the task's starts from which the agent, acting as the learner does at
+    epsilon 0 (``learner_rollout``), reaches the goal."""
+    task, n = cfg.make_task(), 4 * len(world.starts) + 200
+    return float(
+        np.mean([learner_rollout(world, task, agent, n, options={"start": st})[0]
+                 for st in world.starts])
+    )  # fmt: skip
 
 
 def finished_run(d: Path, **same: Any) -> dict[str, Any] | None:

@@ -146,7 +146,7 @@ def run_sweep(
     return write_sweep(out, task, settings, ok, [r for r in done if "error" in r], seeds, wall)
 
 
-def _stat(vals: list[float], fmt: str) -> str:
+def median_range(vals: list[float], fmt: str) -> str:
     v = [x for x in vals if x == x and x is not None]
     if not v:
         return "–"
@@ -183,15 +183,15 @@ def write_sweep(
         name = label(st) or "task file defaults"
         row = (
             f"| {name} | {sum(r['solved'] for r in rs)}/{len(rs)} | "
-            f"{_stat([r['success_last100'] for r in rs], '{:.2f}')} | "
-            f"{_stat([r['final_steps'] for r in rs], '{:.0f}')} | "
-            f"{_stat([r['cells'] for r in rs], '{:.0f}')} | "
-            f"{_stat([r['max_cells'] for r in rs], '{:.0f}')} |"
+            f"{median_range([r['success_last100'] for r in rs], '{:.2f}')} | "
+            f"{median_range([r['final_steps'] for r in rs], '{:.0f}')} | "
+            f"{median_range([r['cells'] for r in rs], '{:.0f}')} | "
+            f"{median_range([r['max_cells'] for r in rs], '{:.0f}')} |"
         )
         if maze:
             row += (
-                f" {_stat([r.get('greedy_stretch', float('nan')) for r in rs], '{:.2f}')} | "
-                f"{_stat([r.get('cells_on_path', float('nan')) for r in rs], '{:.0f}')} |"
+                f" {median_range([r.get('greedy_stretch', float('nan')) for r in rs], '{:.2f}')} | "
+                f"{median_range([r.get('cells_on_path', float('nan')) for r in rs], '{:.0f}')} |"
             )
         lines.append(row)
         points[name] = ([r["cells"] for r in rs], [r["success_last100"] for r in rs])
