@@ -146,8 +146,12 @@ def _ray(runs: list[Run], workers: int, address: str | None, finished: Callable)
                     cause = getattr(e, "cause", None) or e
                     finished(run, _error(run, cause))
         except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+            # a local Ray we started is stopped whole by ray.shutdown below, workers included;
+            # force-cancelling its tasks first raced with tasks just finishing (seen here:
+            # Ray 2.61's core worker aborted, "Tried to complete task that was not pending")
+            if not (started and not (address or os.environ.get("RAY_ADDRESS"))):
+                for ref in pending:
+                    ray.cancel(ref, force=True)
             raise
     finally:
         if started:
