@@ -185,39 +185,41 @@ def test_scale_makes_units_comparable():
     np.testing.assert_allclose(a.codewords[1], [0.0, 11.0])
 
 
-def test_sparse_and_dense_td_updates_agree_exactly(monkeypatch):
-    """Touching only the visited rows is the same arithmetic as the pass over all pairs."""
-    import tdavq_ros.core.learner as L
+def test_working_set_td_matches_a_dense_pass_over_every_pair():
+    """The learner updates only the rows entered since the traces were cleared (its working
+    set). A dense TD(lambda) over the whole table, written here from Fig. 3 with the same
+    stored-trace arithmetic (zeta = z * zs: z(c,u) += 1/zs, Q += z * (alpha*tau*zs) for every
+    pair, zs *= gamma*lambda, all cleared at a trial's end), must give the same Q bit for bit on a
+    1600-cell grid with a random walk."""
+    cfg = LearnerConfig(**{**HAND, "epsilon_start": 0.3, "epsilon_end": 0.3, "tie_break": "random"})
+    g = GridLearner(cfg, low=[0, 0], high=[40, 40], cell=[1, 1], seed=5)
+    q = np.full((1600, cfg.n_actions), cfg.q_init)
+    z = np.zeros_like(q)
+    zs = 1.0
 
-    def run():
-        g = GridLearner(
-            LearnerConfig(
-                **{**HAND, "epsilon_start": 0.3, "epsilon_end": 0.3, "tie_break": "random"}
-            ),
-            low=[0, 0],
-            high=[40, 40],
-            cell=[1, 1],
-            seed=5,
-        )
-        rng = np.random.default_rng(0)
-        for _ in range(5):
-            x = rng.uniform(0, 40, 2)
-            g.start_trial(x)
-            for _ in range(200):
-                x = np.clip(x + rng.normal(0, 1, 2), 0, 39.9)
-                g.step(float(rng.normal()), x, bumped=bool(rng.random() < 0.1))
-            g.end_trial()
-        return g
+    def ref_td(tau: float, c: int, u: int) -> None:
+        nonlocal zs
+        z[c, u] += 1.0 / zs
+        q[:] += z * (cfg.alpha * tau * zs)
+        zs *= cfg.gamma * cfg.lam
 
-    monkeypatch.setattr(L, "SPARSE_MIN_PAIRS", 0)  # this 1600-cell table counts as big
-    taken = []
-    orig = L.TDLearner._sparse_ok
-    monkeypatch.setattr(
-        L.TDLearner, "_sparse_ok", lambda self, m: taken.append(orig(self, m)) or taken[-1]
-    )
-    sparse = run()  # at most ~200 of 1600 cells visited per trial: the sparse path
-    assert sum(taken) > 500
-    monkeypatch.setattr(L, "SPARSE_FACTOR", 0)  # never sparse
-    dense = run()
-    assert sparse.td_updates == dense.td_updates > 500
-    np.testing.assert_array_equal(sparse.q, dense.q)
+    rng = np.random.default_rng(0)
+    orig = g._td
+
+    def spy(tau: float, c: int, u: int) -> None:
+        ref_td(tau, c, u)
+        orig(tau, c, u)
+
+    g._td = spy
+    for _ in range(5):
+        x = rng.uniform(0, 40, 2)
+        g.start_trial(x)
+        for _ in range(200):
+            x = np.clip(x + rng.normal(0, 1, 2), 0, 39.9)
+            g.step(float(rng.normal()), x, bumped=bool(rng.random() < 0.1))
+        g.end_trial()
+        z[:] = 0.0
+        zs = 1.0
+    assert g.td_updates > 500
+    assert 0 < np.count_nonzero(np.any(g.q != cfg.q_init, axis=1)) < 1600
+    np.testing.assert_array_equal(g.q, q)

@@ -153,9 +153,8 @@ def load(path: str | os.PathLike[str], expect: LearnerConfig | None = None) -> T
         raise fail(f"q/zeta/visits shapes {q.shape}/{zeta.shape}/{visits.shape}, expected {shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(zeta))):
         raise fail("q or zeta holds NaN or inf")
-    learner._q[:m], learner._z[:m], learner._visits[:m] = q, zeta, visits
-    learner._zs = 1.0
-    learner._reindex_traces()
+    learner._visits[:m] = visits
+    learner._set_tables(q, zeta)
     try:
         for k in _COUNTERS:
             setattr(learner, k, int(state[k]))

@@ -13,8 +13,14 @@ Read beside Fig. 3. A trial is::
 The same object serves a headless loop and the ROS planner (one ``step`` per control tick).
 
 Implementation notes that change nothing in the algorithm:
-- The trace ``zeta`` is stored as ``_z * _zs``: the decay "zeta := gamma*lambda*zeta for all c, u"
-  is one multiplication of the scalar ``_zs``; ``Q += alpha*tau*zeta`` still touches every pair.
+- The trace ``zeta`` is stored as ``_wz * _zs``: the decay "zeta := gamma*lambda*zeta for all c, u"
+  is one multiplication of the scalar ``_zs``.
+- Only pairs with a non-zero trace change in ``Q += alpha*tau*zeta``, and those lie in the rows
+  entered since the traces were last cleared: the *working set*. Its rows' Q values and traces
+  live in compact arrays (``_wq``, ``_wz``, slot order = order of first entry), so the update is
+  one contiguous pass over them however big the table is; the full table ``_q`` is brought up
+  to date (``_sync``) whenever it is read as a whole and when the traces are cleared. Each Q value
+  gets the same ``q + z*k`` as in a pass over every pair: the results are bit-identical.
 - u_{t+1} is drawn only when it is used (Fig. 3 draws it every step, then discards it when the
   action is held); the distribution of every used action is the same.
 """
@@ -29,8 +35,6 @@ import numpy as np
 from .config import LearnerConfig
 
 _RENORM = 1e-100  # rescale the stored traces when their common factor falls below this
-SPARSE_FACTOR = 8  # update only the visited rows while they are under 1/SPARSE_FACTOR of all
-SPARSE_MIN_PAIRS = 16384  # ... and only in tables this big (smaller: the dense pass is cheaper)
 
 
 def ez_duration(rng: np.random.Generator, config: LearnerConfig) -> int:
@@ -67,12 +71,15 @@ class TDLearner:
         self._gl = config.gamma * config.lam
         cap = max(self._n_cells(), 1)
         self._q = np.full((cap, config.n_actions), config.q_init)
-        self._z = np.zeros((cap, config.n_actions))
-        self._zs = 1.0
-        self._row_set: set[int] = set()  # rows with non-zero traces (see _td)
-        self._row_idx: np.ndarray | None = None
         self._visits = np.zeros(cap, dtype=np.int64)
-        self._tmp = np.zeros((cap, config.n_actions))
+        # the working set (module notes): slot s holds row _wrows[s]; _wq/_wz its Q and traces
+        self._zs = 1.0
+        self._wslot: dict[int, int] = {}
+        self._wrows: list[int] = []
+        self._widx: np.ndarray | None = None  # _wrows as an index array, built when needed
+        self._wq = np.zeros((16, config.n_actions))
+        self._wz = np.zeros_like(self._wq)
+        self._wt = np.zeros_like(self._wq)
         # per-trial state of Fig. 3
         self.c_t = -1  # current codeword (cell) index
         self.u_t = -1  # current action
@@ -116,6 +123,7 @@ class TDLearner:
     @property
     def q(self) -> np.ndarray:
         """Action values Q(c, u), shape (cells, actions), read-only view."""
+        self._sync()
         v = self._q[: self._n_cells()]
         v.flags.writeable = False
         return v
@@ -123,7 +131,11 @@ class TDLearner:
     @property
     def eligibility(self) -> np.ndarray:
         """Eligibility traces zeta(c, u), shape (cells, actions), a copy."""
-        return self._z[: self._n_cells()] * self._zs
+        z = np.zeros((self._n_cells(), self.config.n_actions))
+        n = len(self._wrows)
+        if n:
+            z[self._rows_index()] = self._wz[:n] * self._zs
+        return z
 
     @property
     def visits(self) -> np.ndarray:
@@ -167,7 +179,7 @@ class TDLearner:
     def greedy_action(self, x: np.ndarray | list[float]) -> int:
         """The highest-valued action in x's cell (ties: lowest index); no learning, no RNG."""
         c = self.cell_of(x)
-        return int(np.argmax(self._q[c])) if c >= 0 else 0
+        return int(np.argmax(self._qrow(c))) if c >= 0 else 0
 
     def start_trial(self, x0: np.ndarray | list[float]) -> int:
         """Begin a trial at state x0; returns the first action u_t."""
@@ -215,7 +227,7 @@ class TDLearner:
             if c_next == c_t:
                 self._try_append(xs)
             r = self.acc_reward if cfg.td_reward == "accumulated" else g
-            self._td(r - self._q[c_t, u_t], c_t, u_t)
+            self._td(r - self._qrow(c_t)[u_t], c_t, u_t)
             self._reset_acc()
             self.in_trial = False
             return -1
@@ -233,7 +245,8 @@ class TDLearner:
             elif bumped and cfg.bump_rule == "self_td":
                 u_next = self._policy(c_t)
                 r = self.acc_reward if cfg.td_reward == "accumulated" else g
-                self._td(r + cfg.gamma * self._q[c_t, u_next] - self._q[c_t, u_t], c_t, u_t)
+                row = self._qrow(c_t)
+                self._td(r + cfg.gamma * row[u_next] - row[u_t], c_t, u_t)
                 self._reset_acc()
             elif self._hold:
                 u_next = u_t
@@ -242,7 +255,7 @@ class TDLearner:
         else:
             u_next = self._policy(c_next)
             r = self.acc_reward + g if cfg.td_reward == "accumulated" else g
-            self._td(r + cfg.gamma * self._q[c_next, u_next] - self._q[c_t, u_t], c_t, u_t)
+            self._td(r + cfg.gamma * self._qrow(c_next)[u_next] - self._qrow(c_t)[u_t], c_t, u_t)
             self._reset_acc()
 
         if c_next != c_t:
@@ -298,73 +311,86 @@ class TDLearner:
         u = explore(self, self._ez)
         if u >= 0:
             return u
-        row = self._q[c].tolist()
+        row = self._qrow(c).tolist()
         best = max(row)
         if self.config.tie_break == "first":
             return row.index(best)
         ties = [i for i, v in enumerate(row) if v == best]
         return ties[0] if len(ties) == 1 else ties[int(self.rng.integers(len(ties)))]
 
+    def _qrow(self, c: int) -> np.ndarray:
+        """Q(c, .) as it is now (the working set's copy for its rows), a view."""
+        s = self._wslot.get(c)
+        return self._q[c] if s is None else self._wq[s]
+
+    def _rows_index(self) -> np.ndarray:
+        if self._widx is None:
+            self._widx = np.array(self._wrows, dtype=np.intp)
+        return self._widx
+
+    def _sync(self) -> None:
+        """Write the working set's Q values into the full table."""
+        if self._wrows:
+            self._q[self._rows_index()] = self._wq[: len(self._wrows)]
+
+    def _enter(self, c: int) -> int:
+        """Add row c to the working set (its traces are zero); returns its slot."""
+        s = len(self._wrows)
+        if s == len(self._wq):
+            for name in ("_wq", "_wz", "_wt"):
+                old = getattr(self, name)
+                new = np.zeros((2 * s, old.shape[1]))
+                new[:s] = old
+                setattr(self, name, new)
+        self._wq[s] = self._q[c]
+        self._wz[s] = 0.0
+        self._wslot[c] = s
+        self._wrows.append(c)
+        self._widx = None
+        return s
+
     def _td(self, tau: float, c: int, u: int) -> None:
         """zeta(c_t,u_t) += 1; Q += alpha*tau*zeta for all pairs; zeta *= gamma*lambda.
 
-        Only pairs with a non-zero trace can change, and those lie in the rows visited since the
-        traces were cleared (``_row_set``). A pass over every pair is the cheaper way while the
-        table is small (2-4 us up to 1500 x 4; indexing the visited rows costs 5+ us); in a big
-        table (>= SPARSE_MIN_PAIRS pairs) whose visited rows are under 1/8 of it (a 19 456-state
-        grid: 240 us dense) only they are touched. Same arithmetic on every non-zero pair.
+        The pass runs over the working set only (module notes): every pair outside it has a
+        zero trace, so its Q value could not change. Same arithmetic on every non-zero pair.
         """
-        m = self._n_cells()
-        if c not in self._row_set:
-            self._row_set.add(c)
-            self._row_idx = None
-        self._z[c, u] += 1.0 / self._zs
+        s = self._wslot.get(c)
+        if s is None:
+            s = self._enter(c)
+        self._wz[s, u] += 1.0 / self._zs
+        n = len(self._wrows)
         k = self.config.alpha * tau * self._zs
         if k != 0.0:
-            if self._sparse_ok(m):
-                if self._row_idx is None:
-                    self._row_idx = np.fromiter(self._row_set, dtype=np.intp)
-                rows = self._row_idx
-                self._q[rows] += self._z[rows] * k
-            else:
-                t = self._tmp[:m]
-                np.multiply(self._z[:m], k, out=t)
-                self._q[:m] += t
+            t = self._wt[:n]
+            np.multiply(self._wz[:n], k, out=t)
+            self._wq[:n] += t
         self._zs *= self._gl
         if self._zs < _RENORM:
-            self._z[:m] *= self._zs
+            self._wz[:n] *= self._zs
             self._zs = 1.0
         self.td_updates += 1
 
-    def _sparse_ok(self, m: int) -> bool:
-        """Touch only the visited rows? Worth it for big tables with few visited rows."""
-        return (
-            m * self.config.n_actions >= SPARSE_MIN_PAIRS and SPARSE_FACTOR * len(self._row_set) < m
-        )
-
     def _clear_traces(self) -> None:
-        m = self._n_cells()
-        if self._sparse_ok(m):
-            if self._row_set:
-                self._z[np.fromiter(self._row_set, dtype=np.intp)] = 0.0
-        else:
-            self._z[:m] = 0.0
+        self._sync()
         self._zs = 1.0
-        self._row_set = set()
-        self._row_idx = None
+        self._wslot = {}
+        self._wrows = []
+        self._widx = None
 
-    def _reindex_traces(self) -> None:
-        """The rows holding non-zero traces (after a merge or a load)."""
-        z = self._z[: self._n_cells()]
-        self._row_set = set(np.flatnonzero(np.any(z != 0.0, axis=1)).tolist())
-        self._row_idx = None
+    def _set_tables(self, q: np.ndarray, z: np.ndarray) -> None:
+        """Replace Q and the true traces of the first len(q) rows (a merge or a load); the
+        working set becomes the rows holding non-zero traces."""
+        m = len(q)
+        self._clear_traces()
+        self._q[:m] = q
+        for c in np.flatnonzero(np.any(z != 0.0, axis=1)).tolist():
+            self._wz[self._enter(c)] = z[c]
 
     def _resize(self, cap: int) -> None:
-        for name, fill in (("_q", self.config.q_init), ("_z", 0.0), ("_tmp", 0.0)):
-            old = getattr(self, name)
-            new = np.full((cap, old.shape[1]), fill)
-            new[: len(old)] = old
-            setattr(self, name, new)
+        new = np.full((cap, self._q.shape[1]), self.config.q_init)
+        new[: len(self._q)] = self._q
+        self._q = new
         v = np.zeros(cap, dtype=np.int64)
         v[: len(self._visits)] = self._visits
         self._visits = v

@@ -46,11 +46,8 @@ class TDAVQ(TDLearner):
         self.codebook.replace_all(cw_scaled)
         if m > self._q.shape[0]:
             self._resize(m)
-        self._q[:m] = q
-        self._z[:m] = 0.0
-        self._zs = 1.0
         self._visits[:m] = 0
-        self._reindex_traces()
+        self._set_tables(q, np.zeros_like(q))
 
     def _n_cells(self) -> int:
         return self.codebook.m
@@ -73,7 +70,7 @@ class TDAVQ(TDLearner):
         elif cfg.chi_signal == "discounted":
             acc = self.acc_discounted
         else:  # td_error: as if x_{t+1} began a new cell holding c_t's values
-            row = self._q[self.c_t]
+            row = self._qrow(self.c_t)
             acc = self.acc_reward + cfg.gamma * float(row.max()) - float(row[self.u_t])
         if not (acc > cfg.chi if cfg.chi_test == "signed" else abs(acc) > cfg.chi):
             return -1
@@ -87,9 +84,10 @@ class TDAVQ(TDLearner):
             self._resize(2 * self._q.shape[0])
         k = self.codebook.append(xs)
         self._q[k] = (
-            self._q[parent] if parent >= 0 and self.config.new_q == "parent" else self.config.q_init
+            self._qrow(parent)
+            if parent >= 0 and self.config.new_q == "parent"
+            else self.config.q_init
         )
-        self._z[k] = 0.0
         self._visits[k] = 0
         self.appends += 1
         return k
@@ -106,8 +104,8 @@ class TDAVQ(TDLearner):
             return before, before
         cw = self.codebook.codewords.copy()
         m = before
-        q = self._q[:m].copy()
-        z = self._z[:m] * self._zs
+        q = self.q.copy()
+        z = self.eligibility
         visits = self._visits[:m].copy()
         if self.config.merge_order == "snapshot":
             cw, q, z, visits = merge_pass(cw, q, z, visits, self.config, once=True)
@@ -120,12 +118,10 @@ class TDAVQ(TDLearner):
         after = len(cw)
         self.codebook.replace_all(cw)
         cap = max(self._q.shape[0], after)
+        self._clear_traces()
         self._q = np.full((cap, self.config.n_actions), self.config.q_init)
-        self._z = np.zeros_like(self._q)
-        self._tmp = np.zeros_like(self._q)
         self._visits = np.zeros(cap, dtype=np.int64)
-        self._q[:after], self._z[:after], self._visits[:after] = q, z, visits
-        self._zs = 1.0
-        self._reindex_traces()
+        self._visits[:after] = visits
+        self._set_tables(q, z)
         self.merges += before - after
         return before, after
