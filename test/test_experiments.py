@@ -6,6 +6,7 @@ rates from the per-trial metrics.csv read with the csv module.
 """
 
 import csv
+import re
 
 import numpy as np
 
@@ -79,3 +80,42 @@ def test_every_experiment_quick_smoke_writes_csv_figures_and_report(tmp_path):
             when = r["trials"]
             assert f"Open maze (Fig. 5b) after {when} trials, {rule}" in rows
     assert rep.read_text().count("![") >= 10
+
+
+def test_reproduce_cli_writes_only_under_out_and_resumes_to_the_same_report(tmp_path):
+    """`tdavq reproduce` end to end: every experiment's runs (variants x seeds) under --out and
+    nothing anywhere else (not in the working folder, not beside --out); a second call with
+    --resume reads every run back and writes the same report (wall times aside)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tdavq = str(Path(sys.executable).parent / "tdavq")
+    cwd, out = tmp_path / "cwd", tmp_path / "a" / "r"
+    cwd.mkdir()
+    cmd = [tdavq, "reproduce", "--quick", "--seeds", "1", "--out", str(out)]
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "Warning" not in p.stderr, p.stderr
+    assert list(cwd.iterdir()) == [] and list((tmp_path / "a").iterdir()) == [out]
+    # fig5: tdavq + early; fig6: merge, no-merge, faithful; one variant each for the rest
+    variants = {"fig5": 2, "fig6": 3, "grid-maze": 1, "peg": 1, "grid-peg": 1}
+    assert sorted(x.name for x in out.iterdir()) == sorted([*variants, "REPORT.md"])
+    for name, n in variants.items():
+        runs = sorted(out.glob(f"{name}/*/seed0/metrics.csv"))
+        assert len(runs) == n, name
+    first = (out / "REPORT.md").read_text()
+    for name, n in variants.items():
+        assert f"({name}): {n} runs," in first
+    written = {f: f.stat().st_mtime_ns for f in out.glob("*/*/seed0/*")}
+    p2 = subprocess.run([*cmd, "--resume"], cwd=cwd, capture_output=True, text=True, timeout=600)
+    assert p2.returncode == 0, p2.stdout + p2.stderr
+    # read back, not re-run: no run's files were written again
+    assert {f: f.stat().st_mtime_ns for f in out.glob("*/*/seed0/*")} == written
+
+    def no_times(text: str) -> str:
+        return re.sub(r"[0-9.]+ min\b", "X min", text)
+
+    second = (out / "REPORT.md").read_text()
+    assert "X min" in no_times(first)
+    assert no_times(second) == no_times(first)

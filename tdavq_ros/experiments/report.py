@@ -12,6 +12,12 @@ import numpy as np
 from tdavq_ros.experiments import fig5b
 
 
+def _more_or_close(values: list[float], limit: float) -> str:
+    """'more' if the median of the defined values exceeds limit; a dash when none is defined."""
+    v = [x for x in values if x is not None and np.isfinite(x)]
+    return "–" if not v else "more" if np.median(v) > limit else "close"
+
+
 def _stat(vals: list[float], fmt: str = "{:.0f}") -> str:
     v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
     if not v:
@@ -111,7 +117,7 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
                     "Critical maze: cells visited on the greedy path",
                     "about 15",
                     _stat([r["cells_on_path"] for r in runs]),
-                    "more" if np.nanmedian([r["cells_on_path"] for r in runs]) > 20 else "close",
+                    _more_or_close([r["cells_on_path"] for r in runs], 20),
                 )
             )
             out.append(

@@ -60,10 +60,13 @@ def run_demo(
     name = path.stem
     trials = trials or DEFAULT_TRIALS.get(name, cfg.trials)
     out_dir = Path(out or f"runs/demo-{name}-{time.strftime('%Y%m%d-%H%M%S')}")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    env = _env()
     ck = out_dir / "checkpoint.npz"
     bag = out_dir / "bag"
+    for old in (ck, bag):  # checked before any node starts: an earlier run is never overwritten
+        if old.exists():
+            raise ValueError(f"--out {out_dir} holds an earlier demo ({old} exists): pick another")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = _env()
     print(
         f"demo: {name}, {trials} trials, lock-step; ROS_DOMAIN_ID="
         f"{env.get('ROS_DOMAIN_ID', '0 (default)')}, discovery "
