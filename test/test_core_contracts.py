@@ -1,0 +1,261 @@
+"""Contracts the mutation run found unchecked in the core: exact error messages, boundaries,
+counters, the RNG drawn only when a rule needs it, the learner's scale, hints and growth of the
+codebook, merged traces and visits, and checkpoints that must not unpickle.
+
+Every expected value is worked out in the comment beside it or by brute force in the test.
+"""
+
+import numpy as np
+import pytest
+
+from tdavq_ros.core import TDAVQ, CheckpointError, GridLearner, LearnerConfig, load, save
+from tdavq_ros.core.checkpoint import read_extra, write
+from tdavq_ros.core.quantizer import Codebook, UniformGrid
+
+HAND = dict(
+    dim=1, n_actions=2, chi=1e9, delta=0.1, alpha=0.5, gamma=0.9, lam=0.5, epsilon_start=0.0,
+    epsilon_end=0.0, tie_break="first", bump_rule="self_td",
+)  # fmt: skip
+
+
+def _two_cells(**kw) -> TDAVQ:
+    q = np.array([[0.5, 0.2], [0.3, 0.1]])
+    return TDAVQ.from_arrays(LearnerConfig(**{**HAND, **kw}), np.array([[0.0], [10.0]]), q)
+
+
+# -- messages, exactly ------------------------------------------------------------------------
+def test_from_arrays_refuses_with_its_messages():
+    cfg = LearnerConfig(**HAND)
+    with pytest.raises(ValueError, match=r"^codewords must have shape \(m, 1\), got \(2,\)$"):
+        TDAVQ.from_arrays(cfg, np.array([0.0, 1.0]), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"^q must have shape \(2, 2\), got \(2, 3\)$"):
+        TDAVQ.from_arrays(cfg, np.zeros((2, 1)), np.zeros((2, 3)))
+    for cw, q in ((np.array([[np.inf], [1.0]]), np.zeros((2, 2))),
+                  (np.array([[0.0], [1.0]]), np.array([[0.0, np.nan], [0.0, 0.0]]))):  # fmt: skip
+        with pytest.raises(ValueError, match=r"^codewords and q must be finite$"):
+            TDAVQ.from_arrays(cfg, cw, q)
+
+
+def test_state_messages_and_the_state_limit_boundary():
+    a = TDAVQ(LearnerConfig(**{**HAND, "dim": 2, "state_limit": 100.0}))
+    with pytest.raises(ValueError, match=r"^state must be a vector of numbers, got 'ab'$"):
+        a.start_trial("ab")
+    with pytest.raises(ValueError, match=r"^state must have shape \(2,\), got \(2, 1\)$"):
+        a.start_trial([[1.0], [2.0]])
+    with pytest.raises(ValueError, match=r"^state must have shape \(2,\), got \(3,\)$"):
+        a.start_trial(np.zeros(3))
+    with pytest.raises(ValueError, match=r"^state must be finite, got \[nan, 0.0\]$"):
+        a.start_trial([float("nan"), 0.0])
+    # exactly at +-state_limit is inside; component 1 beyond it is the one named
+    a.start_trial(np.array([100.0, -100.0]))
+    with pytest.raises(ValueError, match=r"^state component 1 = 100.5 is out of range"):
+        a.start_trial(np.array([100.0, 100.5]))
+    with pytest.raises(ValueError, match=r"^state component 0 = -100.5 is out of range"):
+        a.start_trial(np.array([-100.5, 0.0]))
+    # a finite state whose sum overflows is out of range, not "not finite"
+    big = TDAVQ(LearnerConfig(**{**HAND, "dim": 2}))
+    with pytest.raises(ValueError, match=r"^state component 0 = 1e\+308 is out of range"):
+        big.start_trial(np.array([1e308, 1e308]))
+    # an integer array takes the general path and gives the float state
+    g = TDAVQ(LearnerConfig(**{**HAND, "dim": 2}))
+    g.start_trial(np.array([3, 4]))
+    np.testing.assert_array_equal(g.codewords, [[3.0, 4.0]])
+
+
+def test_step_and_merge_messages():
+    a = _two_cells()
+    with pytest.raises(RuntimeError, match=r"^step\(\) called outside a trial: call start_trial"):
+        a.step(0.0, [0.0])
+    a.start_trial([0.0])
+    assert a.c_t == 0  # a trial open in cell 0 (index 0, not just "> 0") still refuses merging
+    with pytest.raises(RuntimeError, match=r"^merge\(\) during a trial: merge between trials"):
+        a.merge()
+
+
+def test_grid_messages_and_scale():
+    cfg = LearnerConfig(**{**HAND, "dim": 2, "scale": [2.0, 0.5]})
+    with pytest.raises(ValueError, match=r"^grid low must have 2 entries, got \(3,\)$"):
+        GridLearner(cfg, [0, 0, 0], [1, 1, 1], [1, 1, 1])
+    g = GridLearner(cfg, low=[-4.0, 1.0], high=[4.0, 3.0], cell=[2.0, 0.5])
+    # scaled: low (-2, 2), high (2, 6), cell (1, 1) -> 4 x 4 cells
+    assert g.grid.shape == (4, 4)
+    np.testing.assert_allclose(g.grid.low, [-2.0, 2.0])
+    # (0.5, 2.2) scaled (0.25, 4.4): cell (2, 2) -> 2 * 4 + 2 = 10
+    assert g.cell_of([0.5, 2.2]) == 10
+    ug = UniformGrid(np.array([1.0, -3.0]), np.array([4.0, 1.0]), np.array([1.0, 2.0]))
+    assert ug.shape == (3, 2) and ug.m == 6  # ceil(3 / 1) x ceil(4 / 2)
+
+
+def test_from_arrays_codewords_are_in_the_states_units():
+    cfg = LearnerConfig(**{**HAND, "scale": [4.0]})
+    a = TDAVQ.from_arrays(cfg, np.array([[0.0], [8.0]]), np.zeros((2, 2)))
+    np.testing.assert_allclose(a.codewords, [[0.0], [8.0]])
+    np.testing.assert_allclose(a.codebook.codewords, [[0.0], [2.0]])  # scaled by 1/4
+    assert a.cell_of([5.0]) == 1 and a.cell_of([3.0]) == 0
+
+
+# -- the RNG and the greedy rule --------------------------------------------------------------
+def test_greedy_with_a_unique_best_draws_nothing_and_ties_draw_both():
+    a = _two_cells(tie_break="random")
+    a.start_trial([0.0])
+    before = a.rng.bit_generator.state
+    assert [a._policy(0) for _ in range(20)] == [0] * 20  # 0.5 > 0.2, epsilon 0
+    assert a.rng.bit_generator.state == before
+    a._q[1] = [0.3, 0.3]
+    picks = [a._policy(1) for _ in range(200)]
+    assert set(picks) == {0, 1} and 60 < picks.count(0) < 140
+    f = _two_cells(tie_break="first")
+    f._q[1] = [0.3, 0.3]
+    assert {f._policy(1) for _ in range(50)} == {0}
+
+
+def test_greedy_decisions_in_every_branch_read_the_right_cell():
+    """At epsilon 0 every branch of step() that re-decides reads Q of the current cell: a hold
+    keeps u, redraw and self_td pick the cell's best, persistence none re-decides each step."""
+    for rule, expect in (("hold", 0), ("redraw", 1)):
+        a = _two_cells(bump_rule=rule)
+        a.start_trial([0.0])
+        a.u_t = 0
+        a._q[0] = [0.1, 0.9]  # now action 1 is best in cell 0
+        assert a.step(0.0, [0.0], bumped=True) == expect
+    n = _two_cells(persistence="none")
+    n.start_trial([0.0])
+    n._q[0] = [0.1, 0.9]
+    assert n.step(0.0, [0.1]) == 1  # same cell, no bump: re-decided greedily
+
+
+def test_visits_count_every_entry():
+    a = _two_cells()
+    a.start_trial([0.0])
+    for x in (9.0, 1.0, 9.0, 1.0, 9.0):  # 0 -> 1 -> 0 -> 1 -> 0 -> 1
+        a.step(0.0, [x])
+    np.testing.assert_array_equal(a.visits, [3, 3])
+
+
+def test_td_error_reading_of_the_append_test():
+    """chi_signal td_error: acc = accReward + gamma * max Q(c_t) - Q(c_t, u_t). In cell 0 with
+    Q = (0.5, 0.2), u = 1 and accReward = 0.4: 0.4 + 0.9 * 0.5 - 0.2 = 0.65."""
+    for chi, appended in ((0.64, True), (0.66, False)):
+        a = _two_cells(chi_signal="td_error", chi=chi, delta=0.05)
+        a.start_trial([0.0])
+        a.u_t = 1
+        a.step(0.4, [1.0])  # inside cell 0, 1.0 from its codeword (> delta)
+        assert (a.n_cells == 3) is appended, chi
+
+
+def test_chi_boundary_is_strict():
+    # accumulated signal exactly chi: "acc > chi" appends nothing; a hair more appends
+    for g, cells in ((0.5, 2), (0.5000001, 3)):
+        a = _two_cells(chi=0.5, delta=0.05)
+        a.start_trial([0.0])
+        a.step(g, [1.0])
+        assert a.n_cells == cells, g
+
+
+# -- merging ----------------------------------------------------------------------------------
+def test_merged_traces_are_averaged_and_visits_added():
+    cfg = LearnerConfig(**{**HAND, "rho": 10.0, "trace_reset": "never"})
+    a = TDAVQ.from_arrays(cfg, np.array([[0.0], [1.0], [50.0]]), np.zeros((3, 2)))
+    a.start_trial([0.0])
+    a.u_t = 0
+    a.step(0.0, [1.0])  # 0 -> 1: zeta(0, 0) = 1, decayed to 0.45
+    a.u_t = 1
+    a.step(0.0, [50.0])  # 1 -> 2: zeta(1, 1) = 1 -> 0.45, zeta(0, 0) -> 0.2025
+    a.end_trial()
+    z = a.eligibility
+    np.testing.assert_allclose(z[:2], [[0.2025, 0.0], [0.0, 0.45]])
+    v = a.visits  # [1, 1, 1]
+    before, after = a.merge()  # 0 and 1 are mutual nearest neighbours, Q profiles equal
+    assert (before, after) == (3, 2) and a.merges == 1
+    i = int(np.argmin(np.abs(a.codewords[:, 0] - 0.5)))
+    np.testing.assert_allclose(a.codewords[i], [0.5])
+    np.testing.assert_allclose(a.eligibility[i], [0.10125, 0.225])  # the pair's mean
+    assert a.visits[i] == v[0] + v[1] == 2
+    # the merge counter adds up over merges: 3 -> 2 here, then 2 -> 1
+    a2 = TDAVQ.from_arrays(cfg, a.codewords * 0 + [[0.0], [2.0]], np.zeros((2, 2)))
+    a2.merges = a.merges
+    a2.merge()
+    assert a2.merges == 2
+
+
+def test_repeated_merge_order_merges_until_nothing_is_left_to_merge():
+    """merge_order sequential: pass after pass until nothing merges; snapshot: one pass. Four
+    equal-profile codewords at 0, 1, 10, 11: the first pass merges (0,1) and (10,11); only
+    passes after it merge 0.5 and 10.5."""
+    cw = np.array([[0.0], [1.0], [10.0], [11.0]])
+    for order, cells in (("snapshot", 2), ("sequential", 1)):
+        a = TDAVQ.from_arrays(LearnerConfig(**{**HAND, "rho": 1.0, "merge_order": order}), cw,
+                              np.zeros((4, 2)))  # fmt: skip
+        assert a.merge() == (4, cells), order
+
+
+# -- the codebook ---------------------------------------------------------------------------
+def test_codebook_hints_and_growth_agree_with_brute_force():
+    rng = np.random.default_rng(4)
+    cb = Codebook(3, capacity=2)  # grows several times
+    pts = rng.normal(size=(40, 3))
+    for p in pts:
+        cb.append(p)
+    assert cb.m == 40
+    np.testing.assert_array_equal(cb.codewords, pts)
+    for x in rng.normal(size=(400, 3)) * 1.5:
+        brute = int(np.argmin(((pts - x) ** 2).sum(axis=1)))
+        for hint in (-1, 0, brute, int(rng.integers(40))):
+            assert cb.nearest(x, hint) == brute
+    # by hand, 1-D: codewords 1 then 0; the shortcut radius of each is 0.5, so x = 0.4 hinted
+    # at codeword 0 (at 1, 0.6 away) must still find codeword 1 (at 0, 0.4 away)
+    small = Codebook(1)
+    small.append([1.0])
+    small.append([0.0])
+    assert small.nearest([0.4], 0) == 1 and small.nearest([0.6], 1) == 0
+    assert small.nearest([0.8], 0) == 0 and small.nearest([0.2], 1) == 1
+    # hinted at c_i, points on the way to its nearest neighbour c_j: c_i answers only up to
+    # half way (the hint's shortcut radius is half the distance to the nearest codeword)
+    d2 = ((pts[:, None] - pts[None]) ** 2).sum(axis=2)
+    np.fill_diagonal(d2, np.inf)
+    for i in range(40):
+        j = int(np.argmin(d2[i]))
+        for t in (0.3, 0.45, 0.49, 0.51, 0.55, 0.6, 0.7):
+            x = pts[i] + t * (pts[j] - pts[i])
+            brute = int(np.argmin(((pts - x) ** 2).sum(axis=1)))
+            assert cb.nearest(x, i) == brute, (i, j, t)
+
+
+# -- checkpoints ----------------------------------------------------------------------------
+def test_checkpoint_files_and_their_messages(tmp_path):
+    a = _two_cells()
+    p = save(a, tmp_path / "a" / "b" / "ck")  # nested folders made, .npz appended
+    assert p == tmp_path / "a" / "b" / "ck.npz" and p.is_file()
+    assert read_extra(p) == {}  # no extra saved
+    save(a, p, extra={"seed": 3})
+    assert read_extra(p) == {"seed": 3}
+    with pytest.raises(CheckpointError, match=r"^checkpoint .*nope.npz: no such file$"):
+        load(tmp_path / "nope.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match=r"^checkpoint .*bad.npz: not a readable .npz file"):
+        read_extra(bad)
+
+
+def test_checkpoints_never_unpickle(tmp_path):
+    """An object array in a checkpoint is refused, not unpickled (a checkpoint from elsewhere
+    must not run code): both the loader and read_extra."""
+    a = _two_cells()
+    p = save(a, tmp_path / "ck.npz")
+    with np.load(p) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["extra"] = np.array([{"x": 1}], dtype=object)
+    evil = write(arrays, tmp_path / "evil.npz")
+    with pytest.raises(CheckpointError, match=r"not a readable \.npz file"):
+        read_extra(evil)
+    arrays = {k: v for k, v in arrays.items() if k != "extra"}
+    arrays["q"] = np.array([object()] * 4, dtype=object).reshape(2, 2)
+    with pytest.raises(CheckpointError, match=r"not a readable \.npz file"):
+        load(write(arrays, tmp_path / "evil2.npz"))
+
+
+def test_config_from_dict_names_an_extra_key_and_takes_scale_as_a_tuple():
+    with pytest.raises(ValueError, match=r"^unknown learner option\(s\): extra$"):
+        LearnerConfig.from_dict({**HAND, "extra": 5})
+    assert LearnerConfig.from_dict({**HAND, "scale": [2.0]}).scale == (2.0,)
+    assert LearnerConfig.from_dict({**HAND, "scale": None}).scale == (1.0,)  # default: 1s
