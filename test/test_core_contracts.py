@@ -259,3 +259,199 @@ def test_config_from_dict_names_an_extra_key_and_takes_scale_as_a_tuple():
         LearnerConfig.from_dict({**HAND, "extra": 5})
     assert LearnerConfig.from_dict({**HAND, "scale": [2.0]}).scale == (2.0,)
     assert LearnerConfig.from_dict({**HAND, "scale": None}).scale == (1.0,)  # default: 1s
+
+
+# -- an independent Fig. 3 ------------------------------------------------------------------
+def test_grid_learner_follows_a_plain_fig3_written_here():
+    """A plain TD(lambda) of Fig. 3 over a 6 x 6 grid, written from the paper (true traces,
+    dense updates, hold / self_td / cell change / terminal), driven beside the learner with
+    the same observations at epsilon 0: the same action on every step and the same Q. Reading
+    a stale Q anywhere inside the learner (not through ``q``) changes its actions."""
+    cfg = LearnerConfig(**{**HAND, "dim": 2, "n_actions": 3, "gamma": 0.8, "lam": 0.7})
+    g = GridLearner(cfg, low=[0.0, 0.0], high=[6.0, 6.0], cell=[1.0, 1.0])
+    q = np.zeros((36, 3))
+    rng = np.random.default_rng(7)
+
+    def cell(x):
+        i, j = (min(max(int(np.floor(v)), 0), 5) for v in x)
+        return 6 * i + j
+
+    def greedy(c):
+        return int(np.argmax(q[c]))  # ties: the first
+
+    for _trial in range(30):
+        z = np.zeros_like(q)
+        x = rng.uniform(0, 6, 2)
+        c = cell(x)
+        u = greedy(c)
+        acc = 0.0
+        assert g.start_trial(x) == u
+        for t in range(60):
+            x1 = np.clip(x + rng.normal(0, 0.6, 2), 0, 5.999)
+            r = float(rng.normal())
+            bumped = bool(rng.random() < 0.15)
+            terminal = t == 59 and _trial % 3 == 0
+            c1 = cell(x1)
+
+            def td(tau):
+                z[c, u] += 1.0
+                q[:] += cfg.alpha * tau * z
+                z[:] *= cfg.gamma * cfg.lam
+
+            if terminal:
+                td(acc + r - q[c, u])
+                u1 = -1
+            elif c1 == c:
+                acc += r
+                if bumped:
+                    u1 = greedy(c)
+                    td(acc + cfg.gamma * q[c, u1] - q[c, u])
+                    acc = 0.0
+                else:
+                    u1 = u
+            else:
+                u1 = greedy(c1)
+                td(acc + r + cfg.gamma * q[c1, u1] - q[c, u])
+                acc = 0.0
+            assert g.step(r, x1, terminal=terminal, bumped=bumped) == u1, (_trial, t)
+            if terminal:
+                break
+            x, c, u = x1, c1, u1
+        g.end_trial()
+    np.testing.assert_allclose(g.q, q, rtol=1e-12, atol=1e-12)
+
+
+def test_renormalised_traces_keep_fig3s_values():
+    """gamma * lambda = 0.01: the stored traces' common factor passes 1e-100 after 50 updates,
+    so 400 updates renormalise it several times; Q still follows true traces (trace_reset
+    never, so nothing is cleared between)."""
+    cfg = LearnerConfig(**{**HAND, "gamma": 0.1, "lam": 0.1, "trace_reset": "never"})
+    a = TDAVQ.from_arrays(cfg, np.array([[0.0], [10.0]]), np.zeros((2, 2)))
+    q, z = np.zeros((2, 2)), np.zeros((2, 2))
+    a.start_trial([0.0])
+    renorms, x = 0, 0.0
+    for t in range(400):
+        c, u = a.c_t, a.u_t
+        x = 10.0 - x  # always a cell change
+        c1 = 1 - c
+        r = 1.0 if t % 5 == 0 else -0.3
+        zs = a._zs
+        u1 = a.step(r, [x])
+        renorms += a._zs > zs
+        z[c, u] += 1.0
+        q += cfg.alpha * (r + cfg.gamma * q[c1, u1] - q[c, u]) * z
+        z *= cfg.gamma * cfg.lam
+    assert renorms >= 5
+    np.testing.assert_allclose(a.q, q, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.eligibility, z, rtol=1e-9, atol=1e-300)
+
+
+def test_greedy_first_actions_and_visit_counts_at_each_start():
+    a = _two_cells()
+    a._q[1] = [0.1, 0.3]  # cell 1's best is action 1
+    for k in range(1, 4):
+        assert a.start_trial([10.0]) == 1
+        a.end_trial()
+        assert a.visits[1] == k and a.in_trial is False
+    with pytest.raises(RuntimeError, match=r"^step\(\) called outside a trial"):
+        a.step(0.0, [10.0])
+    a.start_trial([0.0])
+    assert a.step(0.0, [9.0]) == 1  # a cell change decides greedily in the new cell
+
+
+def test_discounted_chi_signal_by_hand():
+    """chi_signal discounted: g = 1 on three steps inside a cell reads 1 + 0.9 + 0.81 = 2.71."""
+    for chi, cells in ((2.70, 3), (2.72, 2)):
+        a = _two_cells(chi_signal="discounted", chi=chi, delta=0.05)
+        a.start_trial([0.0])
+        for x in (0.2, 0.3, 0.4):
+            a.step(1.0, [x])
+        assert a.n_cells == cells, chi
+        if cells == 2:  # nothing appended: the reading is still there
+            assert a.acc_discounted == pytest.approx(2.71)
+
+
+def test_a_2d_array_state_is_refused_by_shape():
+    a = TDAVQ(LearnerConfig(**{**HAND, "dim": 2}))
+    with pytest.raises(ValueError, match=r"^state must have shape \(2,\), got \(2, 1\)$"):
+        a.start_trial(np.array([[1.0], [2.0]]))
+    b = TDAVQ(LearnerConfig(**HAND))
+    assert b.epsilon == b.config.epsilon(0)
+
+
+@pytest.mark.parametrize(
+    "name, bad, text",
+    [
+        ("alpha", 1.5, "alpha must be in (0.0, 1.0], got 1.5"),
+        ("alpha", 0.0, "alpha must be in (0.0, 1.0], got 0.0"),
+        ("gamma", 0.0, "gamma must be in (0.0, 1.0], got 0.0"),
+        ("lam", 1.5, "lam must be in [0.0, 1.0], got 1.5"),
+        ("epsilon_end", 1.5, "epsilon_end must be in [0.0, 1.0], got 1.5"),
+        ("state_limit", 0.5, None),
+        ("epsilon_decay_trials", 0, None),
+        ("scale", (0.0,), "scale entries must be finite and > 0, got (0.0,)"),
+        ("scale", (float("inf"),), "scale entries must be finite and > 0, got (inf,)"),
+    ],
+)
+def test_config_ranges_refuse_and_their_edges_pass(name, bad, text):
+    import re
+
+    if name == "state_limit":  # any positive limit is fine: 0.5 passes, 0 does not
+        LearnerConfig(**{**HAND, name: bad})
+        with pytest.raises(ValueError, match=r"^state_limit must be > 0, got 0"):
+            LearnerConfig(**{**HAND, name: 0.0})
+        return
+    if name == "epsilon_decay_trials":  # 1 trial is the shortest decay
+        LearnerConfig(**{**HAND, name: 1})
+    with pytest.raises(ValueError, match=None if text is None else f"^{re.escape(text)}$"):
+        LearnerConfig(**{**HAND, name: bad})
+
+
+def test_two_unknown_options_are_both_named():
+    with pytest.raises(ValueError, match=r"^unknown learner option\(s\): chii, rhoo$"):
+        LearnerConfig.from_dict({**HAND, "rhoo": 1, "chii": 2})
+
+
+def test_checkpoint_temp_file_is_hidden_beside_the_target(tmp_path, monkeypatch):
+    import os
+
+    seen = []
+    real = os.replace
+    monkeypatch.setattr(os, "replace", lambda src, dst: seen.append((src, dst)) or real(src, dst))
+    p = save(_two_cells(), tmp_path / "run" / "ck.npz")
+    ((src, dst),) = seen
+    src = os.fspath(src)
+    assert os.path.dirname(src) == str(tmp_path / "run") and os.fspath(dst) == str(p)
+    name = os.path.basename(src)
+    assert name.startswith(".ck.npz.") and name.endswith(".tmp")
+
+
+def test_numpy_numbers_in_extra_and_state_round_trip(tmp_path):
+    a = _two_cells()
+    a.trial = np.int64(7)  # a counter set from a numpy computation
+    extra = {"n": np.int64(3), "x": np.float64(0.5), "v": np.ones(2)}
+    p = save(a, tmp_path / "ck.npz", extra=extra)
+    assert read_extra(p) == {"n": 3, "x": 0.5, "v": [1.0, 1.0]}
+    assert load(p).trial == 7
+    with pytest.raises(TypeError, match=r"^cannot store object in a checkpoint$"):
+        save(a, tmp_path / "bad.npz", extra={"o": object()})
+
+
+def test_a_checkpoint_without_the_later_fields_loads_their_defaults(tmp_path):
+    """Checkpoints written before acc_discounted, disc_pow and the ez-greedy run existed load
+    with their neutral values."""
+    import json
+
+    a = _two_cells()
+    a.acc_discounted, a.disc_pow, a.ez_u, a.ez_until = 1.5, 0.25, 1, 9
+    p = save(a, tmp_path / "ck.npz")
+    with np.load(p) as z:
+        arrays = {k: z[k] for k in z.files}
+    state = json.loads(str(arrays["state"]))
+    for k in ("acc_discounted", "disc_pow", "ez_u", "ez_until"):
+        del state[k]
+    arrays["state"] = np.array(json.dumps(state))
+    b = load(write(arrays, tmp_path / "old.npz"))
+    assert (b.acc_discounted, b.disc_pow, b.ez_u, b.ez_until) == (0.0, 1.0, -1, 0)
+    c = load(p)
+    assert (c.acc_discounted, c.disc_pow, c.ez_u, c.ez_until) == (1.5, 0.25, 1, 9)
