@@ -455,3 +455,63 @@ def test_a_checkpoint_without_the_later_fields_loads_their_defaults(tmp_path):
     assert (b.acc_discounted, b.disc_pow, b.ez_u, b.ez_until) == (0.0, 1.0, -1, 0)
     c = load(p)
     assert (c.acc_discounted, c.disc_pow, c.ez_u, c.ez_until) == (1.5, 0.25, 1, 9)
+
+
+def test_sequential_merging_differs_from_repeated_snapshots_by_hand():
+    """Codewords 0, 3, 9, 19 with Q 0.1, 0.3, 0.2, 0.1 (both actions), rho 0.1 (sum metric:
+    a pair qualifies when 2 dq^2 <= 0.1). Every codeword's nearest neighbour qualifies.
+    snapshot, one pass: (0, 3) -> 1.5 and (19, 9) -> 14, (3, 0) and (9, 3) already used.
+    sequential: (0, 3) -> 1.5 (Q 0.2); then 9's nearest is 1.5 -> 5.25 (Q 0.2); then with 19
+    (dq = 0.1) -> 12.125. Repeating snapshot passes instead would end at (1.5 + 14) / 2."""
+    cw = np.array([[0.0], [3.0], [9.0], [19.0]])
+    q = np.repeat(np.array([[0.1], [0.3], [0.2], [0.1]]), 2, axis=1)
+    for order, expect in (("snapshot", [1.5, 14.0]), ("sequential", [12.125])):
+        a = TDAVQ.from_arrays(LearnerConfig(**{**HAND, "rho": 0.1, "merge_order": order}), cw, q)
+        a.merge()
+        np.testing.assert_allclose(sorted(a.codewords[:, 0]), expect, err_msg=order)
+
+
+def test_a_td_step_of_exactly_one_is_applied():
+    # terminal TD with r = 2.5 in cell 0: tau = 2.5 - 0.5 = 2, alpha * tau * zeta = 1.0 exactly
+    a = _two_cells(terminal_rule="td")
+    a.start_trial([0.0])
+    a.step(2.5, [0.0], terminal=True)
+    assert a.q[0, 0] == 1.5
+
+
+def test_a_new_codeword_starts_with_q_init_and_one_visit_and_needs_delta():
+    """new_q init: the appended codeword gets q_init, not its parent's values; it is entered
+    once. The append needs the state farther than delta (0.1) from the codeword: 0.08 is not."""
+    a = _two_cells(chi=0.5, delta=0.1, q_init=0.0)
+    a.start_trial([0.0])
+    a.step(1.0, [0.08])  # |acc| = 1 > chi, but 0.08 <= delta
+    assert a.n_cells == 2
+    a.step(1.0, [0.2])  # acc 2 > chi, 0.2 > delta: appended, entered
+    assert a.n_cells == 3 and a.c_t == 2
+    np.testing.assert_array_equal(a.q[2], [0.0, 0.0])
+    assert a.visits[2] == 1
+
+
+def test_grid_codewords_are_cell_centres_in_own_units():
+    g = GridLearner(LearnerConfig(**{**HAND, "dim": 2}), low=[-4.0, 1.0], high=[4.0, 3.0],
+                    cell=[2.0, 0.5])  # fmt: skip
+    np.testing.assert_allclose(g.codewords[0], [-3.0, 1.25])
+    np.testing.assert_allclose(g.codewords[-1], [3.0, 2.75])
+
+
+def test_integer_options_refuse_booleans_and_schedules_by_hand():
+    with pytest.raises(ValueError, match=r"^dim must be an integer >= 1, got True$"):
+        LearnerConfig(**{**HAND, "dim": True})
+    with pytest.raises(ValueError, match=r"^alpha must be a finite number, got True$"):
+        LearnerConfig(**{**HAND, "alpha": True})
+    sched = dict(epsilon_start=0.8, epsilon_end=0.2, epsilon_decay_trials=4)
+    c = LearnerConfig(**{**HAND, **sched, "epsilon_schedule": "constant"})
+    assert [c.epsilon(t) for t in (0, 2, 9)] == [0.8, 0.8, 0.8]
+    e = LearnerConfig(**{**HAND, **sched, "epsilon_schedule": "exponential"})
+    # 0.8 * (0.2 / 0.8) ** (t / 4): t = 2 -> 0.8 * 0.5 = 0.4; from t = 4 on, 0.2
+    assert e.epsilon(0) == pytest.approx(0.8) and e.epsilon(2) == pytest.approx(0.4)
+    assert e.epsilon(4) == pytest.approx(0.2) and e.epsilon(10) == pytest.approx(0.2)
+    # a start at the floor stays there
+    f = LearnerConfig(**{**HAND, "epsilon_start": 0.2, "epsilon_end": 0.2,
+                         "epsilon_schedule": "exponential"})  # fmt: skip
+    assert f.epsilon(3) == 0.2

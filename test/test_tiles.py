@@ -226,3 +226,24 @@ def test_renormalised_traces_keep_the_dense_sweep():
     assert renorms >= 3
     np.testing.assert_allclose(a.w, w, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a.eligibility, z, rtol=1e-12, atol=1e-300)
+
+
+def test_eight_tilings_by_default_and_trials_count_up():
+    cfg = LearnerConfig(dim=1, n_actions=2)
+    a = TileSarsa(cfg, low=[0.0], high=[4.0], tile=[1.0])
+    assert a.coder.n_tilings == 8 and a.alpha == cfg.alpha / 8
+    for k in (1, 2, 3):
+        a.start_trial(np.array([0.5]))
+        a.step(0.0, np.array([1.5]))
+        a.end_trial()
+        assert a.trial == k
+
+
+def test_exploring_draws_every_action_including_the_first():
+    # epsilon 1: uniform actions whatever Q says (Q favours action 2 here)
+    cfg = LearnerConfig(dim=1, n_actions=3, epsilon_start=1.0, epsilon_end=1.0)
+    a = TileSarsa(cfg, low=[0.0], high=[4.0], tile=[1.0], n_tilings=1, seed=2)
+    f = a._features(np.array([0.5]))
+    a.w[f[0]] = [0.0, 0.0, 5.0]
+    picks = [a._policy(f) for _ in range(600)]
+    assert all(140 < picks.count(u) < 260 for u in range(3)), [picks.count(u) for u in range(3)]
