@@ -11,6 +11,7 @@ import pytest
 from tdavq_ros.core import TDAVQ, CheckpointError, GridLearner, LearnerConfig, load, save
 from tdavq_ros.core.checkpoint import read_extra, write
 from tdavq_ros.core.quantizer import Codebook, UniformGrid
+from tdavq_ros.core.tiles import TileSarsa
 
 HAND = dict(
     dim=1, n_actions=2, chi=1e9, delta=0.1, alpha=0.5, gamma=0.9, lam=0.5, epsilon_start=0.0,
@@ -375,8 +376,8 @@ def test_a_2d_array_state_is_refused_by_shape():
     a = TDAVQ(LearnerConfig(**{**HAND, "dim": 2}))
     with pytest.raises(ValueError, match=r"^state must have shape \(2,\), got \(2, 1\)$"):
         a.start_trial(np.array([[1.0], [2.0]]))
-    b = TDAVQ(LearnerConfig(**HAND))
-    assert b.epsilon == b.config.epsilon(0)
+    b = TDAVQ(LearnerConfig(**{**HAND, "epsilon_start": 0.9, "epsilon_decay_trials": 10}))
+    assert b.epsilon == 0.9  # trial 0's, before any trial starts
 
 
 @pytest.mark.parametrize(
@@ -515,3 +516,25 @@ def test_integer_options_refuse_booleans_and_schedules_by_hand():
     f = LearnerConfig(**{**HAND, "epsilon_start": 0.2, "epsilon_end": 0.2,
                          "epsilon_schedule": "exponential"})  # fmt: skip
     assert f.epsilon(3) == 0.2
+
+
+def test_greedy_action_and_scale_state_without_learning():
+    a = _two_cells(scale=[2.0])
+    assert TDAVQ(LearnerConfig(**HAND)).greedy_action([3.0]) == 0  # no cells yet: action 0
+    a._q[1] = [0.1, 0.4]
+    # scaled by 1/2: codewords at 0 and 5; x = 4 -> 2 (codeword 0), x = 18 -> 9 (codeword 1)
+    assert a.greedy_action([4.0]) == 0  # Q(0) = (0.5, 0.2)
+    assert a.greedy_action([18.0]) == 1  # Q(1) = (0.1, 0.4)
+    a._q[1] = [0.3, 0.3]
+    assert {a.greedy_action([18.0]) for _ in range(10)} == {0}  # ties: the lowest action
+    before = a.rng.bit_generator.state
+    assert a.trial == 0 and a.td_updates == 0 and a.rng.bit_generator.state == before
+    np.testing.assert_allclose(a.scale_state([3.0]), [1.5])
+    with pytest.raises(ValueError, match=r"^state must have shape \(1,\), got \(2,\)$"):
+        a.scale_state([1.0, 2.0])
+    t = TileSarsa(LearnerConfig(dim=1, n_actions=3), low=[0.0], high=[4.0], tile=[1.0])
+    f = t._features(np.array([2.5]))
+    t.w[f] = [0.0, 0.0, 0.0]
+    t.w[f, 1] = 0.2
+    assert t.greedy_action(np.array([2.5])) == 1
+    assert t.greedy_action(np.array([0.5])) == 0  # all equal: the lowest action
