@@ -144,6 +144,14 @@ def test_td_error_reading_of_the_append_test():
         assert (a.n_cells == 3) is appended, chi
 
 
+def test_signed_chi_boundary_is_strict_too():
+    for g, cells in ((0.5, 2), (0.5000001, 3), (-0.9, 2)):  # signed: a negative sum never appends
+        a = _two_cells(chi=0.5, delta=0.05, chi_test="signed")
+        a.start_trial([0.0])
+        a.step(g, [1.0])
+        assert a.n_cells == cells, g
+
+
 def test_chi_boundary_is_strict():
     # accumulated signal exactly chi: "acc > chi" appends nothing; a hair more appends
     for g, cells in ((0.5, 2), (0.5000001, 3)):
@@ -430,9 +438,9 @@ def test_checkpoint_temp_file_is_hidden_beside_the_target(tmp_path, monkeypatch)
 def test_numpy_numbers_in_extra_and_state_round_trip(tmp_path):
     a = _two_cells()
     a.trial = np.int64(7)  # a counter set from a numpy computation
-    extra = {"n": np.int64(3), "x": np.float64(0.5), "v": np.ones(2)}
+    extra = {"n": np.int64(3), "x": np.float64(0.5), "y": np.float32(0.25), "v": np.ones(2)}
     p = save(a, tmp_path / "ck.npz", extra=extra)
-    assert read_extra(p) == {"n": 3, "x": 0.5, "v": [1.0, 1.0]}
+    assert read_extra(p) == {"n": 3, "x": 0.5, "y": 0.25, "v": [1.0, 1.0]}
     assert load(p).trial == 7
     with pytest.raises(TypeError, match=r"^cannot store object in a checkpoint$"):
         save(a, tmp_path / "bad.npz", extra={"o": object()})
@@ -485,9 +493,10 @@ def test_a_new_codeword_starts_with_q_init_and_one_visit_and_needs_delta():
     once. The append needs the state farther than delta (0.1) from the codeword: 0.08 is not."""
     a = _two_cells(chi=0.5, delta=0.1, q_init=0.0)
     a.start_trial([0.0])
+    a._q[0] = [0.1, 0.4]  # the decision drawn for c_t at the append is its best: action 1
     a.step(1.0, [0.08])  # |acc| = 1 > chi, but 0.08 <= delta
     assert a.n_cells == 2
-    a.step(1.0, [0.2])  # acc 2 > chi, 0.2 > delta: appended, entered
+    assert a.step(1.0, [0.2]) == 1  # acc 2 > chi, 0.2 > delta: appended, entered
     assert a.n_cells == 3 and a.c_t == 2
     np.testing.assert_array_equal(a.q[2], [0.0, 0.0])
     assert a.visits[2] == 1
@@ -524,6 +533,8 @@ def test_greedy_action_and_scale_state_without_learning():
     a._q[1] = [0.1, 0.4]
     # scaled by 1/2: codewords at 0 and 5; x = 4 -> 2 (codeword 0), x = 18 -> 9 (codeword 1)
     assert a.greedy_action([4.0]) == 0  # Q(0) = (0.5, 0.2)
+    a._q[0] = [0.2, 0.5]
+    assert a.greedy_action([4.0]) == 1  # cell 0 is a cell like any other
     assert a.greedy_action([18.0]) == 1  # Q(1) = (0.1, 0.4)
     a._q[1] = [0.3, 0.3]
     assert {a.greedy_action([18.0]) for _ in range(10)} == {0}  # ties: the lowest action
