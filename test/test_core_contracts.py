@@ -7,21 +7,18 @@ Every expected value is worked out in the comment beside it or by brute force in
 
 import numpy as np
 import pytest
+from test_core_edges import HAND, Q
 
 from tdavq_ros.core import TDAVQ, CheckpointError, GridLearner, LearnerConfig, load, save
 from tdavq_ros.core.checkpoint import read_extra, write
 from tdavq_ros.core.quantizer import Codebook, UniformGrid
 from tdavq_ros.core.tiles import TileSarsa
 
-HAND = dict(
-    dim=1, n_actions=2, chi=1e9, delta=0.1, alpha=0.5, gamma=0.9, lam=0.5, epsilon_start=0.0,
-    epsilon_end=0.0, tie_break="first", bump_rule="self_td",
-)  # fmt: skip
-
 
 def _two_cells(**kw) -> TDAVQ:
-    q = np.array([[0.5, 0.2], [0.3, 0.1]])
-    return TDAVQ.from_arrays(LearnerConfig(**{**HAND, **kw}), np.array([[0.0], [10.0]]), q)
+    """test_core_edges' two cells (Q rows (0.5, 0.2) at x = 0 and (0.3, 0.1) at x = 10), no
+    trial started."""
+    return TDAVQ.from_arrays(LearnerConfig(**{**HAND, **kw}), np.array([[0.0], [10.0]]), Q.copy())
 
 
 # -- messages, exactly ------------------------------------------------------------------------

@@ -12,14 +12,19 @@ import numpy as np
 from tdavq_ros.experiments import fig5b
 
 
+def _defined(vals: list[float]) -> list[float]:
+    """The values a run reported (None and NaN mean 'not measured', e.g. no greedy path)."""
+    return [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
+
+
 def _more_or_close(values: list[float], limit: float) -> str:
     """'more' if the median of the defined values exceeds limit; a dash when none is defined."""
-    v = [x for x in values if x is not None and np.isfinite(x)]
+    v = _defined(values)
     return "–" if not v else "more" if np.median(v) > limit else "close"
 
 
 def _stat(vals: list[float], fmt: str = "{:.0f}") -> str:
-    v = [x for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    v = _defined(vals)
     if not v:
         return "n/a"
     med, lo, hi = np.median(v), min(v), max(v)
