@@ -7,11 +7,14 @@ import pytest
 
 from tdavq_ros.experiments.peers import (
     dqn_available,
+    lineup_for,
     parse_overrides,
     parse_trials,
     peers_for,
     run_peer,
     run_peers,
+    select_runs,
+    task_config,
     verdict,
 )
 
@@ -38,10 +41,14 @@ def test_ablation_lineup_runs_its_options_and_counts_lucky_successes(tmp_path):
         "uniform grid": ("epsilon", "cell"),
         "grid ez mu=2": ("ez", "cell"),
         "grid ez mu=1.5": ("ez", "cell"),
+        "grid ez mu=2 gamma=0.99": ("ez", "cell"),
         "tiles 5x ez mu=2": ("ez", "cell"),
     }
     assert {n: (r["exploration"], r["persistence"]) for n, r in runs.items()} == expected
     assert runs["grid ez mu=1.5"]["ez_mu"] == 1.5 and runs["grid ez mu=2"]["ez_mu"] == 2.0
+    assert runs["grid ez mu=2 gamma=0.99"]["gamma"] == 0.99
+    maze_gamma = task_config("critical_maze").learner.gamma
+    assert maze_gamma != 0.99 and runs["grid ez mu=2"]["gamma"] == maze_gamma
     text = rep.read_text()
     for name in runs:
         ok = np.load(tmp_path / "critical_maze" / name.replace(" ", "_").replace(",", "")
@@ -108,6 +115,27 @@ def test_verdict_says_where_a_peer_beats_tdavq():
 def test_unknown_learner_is_named(tmp_path):
     with pytest.raises(ValueError, match="'SAC'"):
         run_peers(1, tmp_path, tasks=["peg"], quick=True, learners=["SAC"])
+
+
+def test_learners_are_chosen_per_task():
+    # the ablation's tile size differs per task (5 cells on the maze, 2 on the peg) and the
+    # horizon row is on the maze only: every task's own rows run, by default and by name
+    lineups = {t: lineup_for("ablation", t) for t in ("critical_maze", "peg")}
+    names = {t: [p.name for p in ps] for t, ps in lineups.items()}
+    assert "tiles 5x ez mu=2" in names["critical_maze"] and "tiles 2x ez mu=2" in names["peg"]
+    assert "grid ez mu=2 gamma=0.99" not in names["peg"]
+    every = select_runs(lineups, None, 2)
+    assert len(every) == 2 * (len(names["critical_maze"]) + len(names["peg"]))
+    assert ("peg", names["peg"].index("tiles 2x ez mu=2"), 1) in every
+    picked = select_runs(lineups, ["tiles 5x ez mu=2", "tiles 2x ez mu=2", "TD-AVQ"], 1)
+    assert picked == [
+        ("critical_maze", 0, 0),
+        ("critical_maze", names["critical_maze"].index("tiles 5x ez mu=2"), 0),
+        ("peg", 0, 0),
+        ("peg", names["peg"].index("tiles 2x ez mu=2"), 0),
+    ]
+    with pytest.raises(ValueError, match="'tiles 3x ez mu=2'"):
+        select_runs(lineups, ["tiles 3x ez mu=2"], 1)
 
 
 def test_learner_settings_for_every_learner():

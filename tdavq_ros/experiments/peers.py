@@ -236,6 +236,25 @@ def parse_overrides(items: list[str] | None) -> dict[str, float]:
     return out
 
 
+def select_runs(
+    peers: dict[str, list[Peer]], learners: list[str] | None, seeds: int
+) -> list[tuple[str, int, int]]:
+    """(task, learner index, seed) of every run: all learners of each task's lineup, or those
+    named in ``learners`` (a name may belong to one task only, e.g. a tile size chosen per
+    task); a name no task has is refused."""
+    known = list(dict.fromkeys(p.name for lineup in peers.values() for p in lineup))
+    for name in learners or []:
+        if name not in known:
+            raise ValueError(f"unknown learner {name!r} for peers (known: {', '.join(known)})")
+    return [
+        (t, pi, s)
+        for t, lineup in peers.items()
+        for pi, p in enumerate(lineup)
+        if not learners or p.name in learners
+        for s in range(seeds)
+    ]
+
+
 def run_peers(
     seeds: int,
     out: str | os.PathLike[str],
@@ -269,18 +288,7 @@ def run_peers(
         p = peers[t][pi]
         return COST[p.kind] * p.trials(budgets[t]) * max_steps[t]
 
-    names = [p.name for p in peers[tasks[0]]]
-    chosen = learners or names
-    for name in chosen:
-        if name not in names:
-            raise ValueError(f"unknown learner {name!r} for peers (known: {', '.join(names)})")
-    jobs_list = [
-        (t, pi, s)
-        for t in tasks
-        for pi, p in enumerate(peers[t])
-        if p.name in chosen
-        for s in range(seeds)
-    ]
+    jobs_list = select_runs(peers, learners, seeds)
     t0 = time.perf_counter()
     runs = [
         Run(
