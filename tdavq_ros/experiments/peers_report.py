@@ -16,7 +16,7 @@ EARLY = 100  # "lucky" successes: those in a run's first EARLY trials, while eps
 TITLES = {
     "peers": ("# TD-AVQ and its peers", "PEERS.md", "peers"),
     "ablation": (
-        "# Why TD-AVQ wins: persistence, partition and exploration taken apart",
+        "# Why TD-AVQ wins: persistence, partition, exploration and horizon taken apart",
         "ABLATION.md",
         "ablation",
     ),
