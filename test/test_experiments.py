@@ -114,8 +114,20 @@ def test_reproduce_cli_writes_only_under_out_and_resumes_to_the_same_report(tmp_
     assert {f: f.stat().st_mtime_ns for f in out.glob("*/*/seed0/*")} == written
 
     def no_times(text: str) -> str:
-        return re.sub(r"[0-9.]+ min\b", "X min", text)
+        text = re.sub(r"[0-9.]+ min( for this invocation)?", "X min", text)
+        return re.sub(r"\([0-9.]+ core-min summed over the runs[^)]*\)", "(T)", text)
+
+    def core_min(text: str) -> list[str]:
+        return re.findall(r"\(([0-9.]+) core-min summed", text)
 
     second = (out / "REPORT.md").read_text()
     assert "X min" in no_times(first)
     assert no_times(second) == no_times(first)
+    # the runs' own times, read back, are what the report states they cost; the invocation
+    # that read them back says so (every run of every experiment, and in the header)
+    assert core_min(second) == core_min(first) and len(core_min(first)) == 1 + len(variants)
+    assert "read back" not in first
+    for name, n in variants.items():
+        assert f"{n} of {n} read back from an earlier invocation with --resume" in second, name
+    total = sum(variants.values())
+    assert f"{total} of {total} read back" in second.splitlines()[2]

@@ -214,6 +214,19 @@ def rows(summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str]
     return out
 
 
+def _core_time(runs: list[dict[str, Any]]) -> str:
+    """The runs' own wall times summed (what they cost, whenever they ran), and how many were
+    read back with --resume (then the invocation's wall time is not what they took)."""
+    back = sum(1 for r in runs if r.get("resumed"))
+    core = sum(float(r.get("wall_s", 0.0)) for r in runs) / 60
+    if not back:
+        return f" ({core:.1f} core-min summed over the runs)"
+    return (
+        f" for this invocation ({core:.1f} core-min summed over the runs, {back} of "
+        f"{len(runs)} read back from an earlier invocation with --resume)"
+    )
+
+
 def write(
     out: Path,
     summaries: dict[str, dict[str, Any]],
@@ -231,7 +244,8 @@ def write(
     lines = [
         "# TD-AVQ reproduction report",
         "",
-        f"Seeds: {seeds}{mode}. Wall time: {wall_s / 60:.1f} min. "
+        f"Seeds: {seeds}{mode}. Wall time: {wall_s / 60:.1f} min"
+        f"{_core_time([r for s in summaries.values() for r in s['runs']])}. "
         "Ours: median (min–max) over seeds.",
         "",
         "| claim | paper | ours | agrees? |",
@@ -250,7 +264,7 @@ def write(
     for name, s in summaries.items():
         lines.append(
             f"- **{s['title']}** ({name}): {len(s['runs'])} runs, "
-            f"{s['wall_s'] / 60:.1f} min; per-seed numbers in "
+            f"{s['wall_s'] / 60:.1f} min{_core_time(s['runs'])}; per-seed numbers in "
             f"`{'' if dirs[name] == '.' else dirs[name] + '/'}summary.json`."
         )
     path = out / "REPORT.md"
