@@ -250,8 +250,10 @@ def curves(
     hline_label: str = "",
     logy: bool = False,
 ) -> None:
-    """One line per seed (thin) and the median over seeds (thick), per variant."""
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    """One line per seed (thin) and the median over seeds (thick), per variant. With more than
+    four variants the legend goes beside the axes, where it hides no curve."""
+    many = len(series) > 4
+    fig, ax = plt.subplots(figsize=(9.5 if many else 7, 3.8))
     for k, (name, runs) in enumerate(series.items()):
         colour = f"C{k}"
         runs = [moving_average(r, window) if window > 1 else np.asarray(r, float) for r in runs]
@@ -274,7 +276,10 @@ def curves(
     ax.set_xlabel("trial")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    if many:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, path)
 

@@ -43,9 +43,11 @@ def test_ablation_lineup_runs_its_options_and_counts_lucky_successes(tmp_path):
         "grid ez mu=1.5": ("ez", "cell"),
         "grid ez mu=2 gamma=0.99": ("ez", "cell"),
         "tiles 5x ez mu=2": ("ez", "cell"),
+        "tiles 5x ez mu=2 gamma=0.99": ("ez", "cell"),
     }
     assert {n: (r["exploration"], r["persistence"]) for n, r in runs.items()} == expected
     assert runs["grid ez mu=1.5"]["ez_mu"] == 1.5 and runs["grid ez mu=2"]["ez_mu"] == 2.0
+    assert runs["grid ez mu=2 gamma=0.99"]["gamma"] == runs["tiles 5x ez mu=2 gamma=0.99"]["gamma"]
     assert runs["grid ez mu=2 gamma=0.99"]["gamma"] == 0.99
     maze_gamma = task_config("critical_maze").learner.gamma
     assert maze_gamma != 0.99 and runs["grid ez mu=2"]["gamma"] == maze_gamma
@@ -123,7 +125,7 @@ def test_learners_are_chosen_per_task():
     lineups = {t: lineup_for("ablation", t) for t in ("critical_maze", "peg")}
     names = {t: [p.name for p in ps] for t, ps in lineups.items()}
     assert "tiles 5x ez mu=2" in names["critical_maze"] and "tiles 2x ez mu=2" in names["peg"]
-    assert "grid ez mu=2 gamma=0.99" not in names["peg"]
+    assert not [n for n in names["peg"] if "gamma" in n]
     every = select_runs(lineups, None, 2)
     assert len(every) == 2 * (len(names["critical_maze"]) + len(names["peg"]))
     assert ("peg", names["peg"].index("tiles 2x ez mu=2"), 1) in every

@@ -70,11 +70,13 @@ EZ = {"exploration": "ez", "ez_mu": 2.0}
 def ablation_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     """Persistence, exploration and partition taken apart: TD-AVQ with and without holding
     its action inside a cell, ez-greedy on TD-AVQ, the grid and tile coding. On the critical
-    maze also the horizon: the grid with ez-greedy and gamma = 0.99 per step (on the peg the
-    grid with ez-greedy already learns at the task's gamma)."""
+    maze also the horizon: the grid and tile coding with ez-greedy and gamma = 0.99 per step
+    (on the peg both already learn with ez-greedy at the task's gamma)."""
     cell = np.asarray(task_config(task).grid["cell"])
     k = ABLATION_TILE[task]
-    horizon = [Peer("grid ez mu=2 gamma=0.99", "grid", learner={**EZ, "gamma": 0.99})]
+    tiles = {"tile": tuple(k * cell), "n_tilings": 8}
+    long = {**EZ, "gamma": 0.99}
+    maze = task == "critical_maze"
     return [
         Peer("TD-AVQ", "tdavq"),
         Peer(
@@ -87,12 +89,12 @@ def ablation_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
         Peer("uniform grid", "grid"),
         Peer("grid ez mu=2", "grid", learner=EZ),
         Peer("grid ez mu=1.5", "grid", learner={**EZ, "ez_mu": 1.5}),
-        *(horizon if task == "critical_maze" else []),
-        Peer(
-            f"tiles {k}x ez mu=2",
-            "tiles",
-            learner=EZ,
-            tiles={"tile": tuple(k * cell), "n_tilings": 8},
+        *([Peer("grid ez mu=2 gamma=0.99", "grid", learner=long)] if maze else []),
+        Peer(f"tiles {k}x ez mu=2", "tiles", learner=EZ, tiles=tiles),
+        *(
+            [Peer(f"tiles {k}x ez mu=2 gamma=0.99", "tiles", learner=long, tiles=tiles)]
+            if maze
+            else []
         ),
     ]
 
