@@ -140,7 +140,16 @@ def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend
     cmd = [str(BIN / "tdavq"), "sweep", "open_maze", "--set", "rho=0.01,0.05,0.1,0.2",
            "--seeds", "2", "--trials", "800", "--jobs", "2", "--out", str(out),
            "--backend", backend]  # fmt: skip
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # a Ctrl-C reaches a command whose SIGINT has its default action; under a launcher that
+    # ignores it (a background job of a non-interactive shell, nohup'd CI) the child would
+    # inherit the ignore and the signal would never arrive, so the test sets the default
+    p = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     end = time.monotonic() + 120
     while time.monotonic() < end and not list(out.glob("*/seed*/summary.json")):
         time.sleep(0.05)
