@@ -167,3 +167,36 @@ def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend
     rows = json.loads((out / "sweep.json").read_text())
     assert len(rows) == 8 and not [x for x in rows if "error" in x]
     assert sum(bool(x.get("resumed")) for x in rows) == len(finished)
+
+
+def test_the_ablation_gives_the_same_runs_on_both_backends(local_ray, tmp_path):
+    """`tdavq experiment ablation --backend ray`: the same per-run summaries and learning
+    curves as the local pool (costs and wall times aside), both tasks' own rows."""
+    import json
+
+    import numpy as np
+
+    from tdavq_ros.experiments.peers import run_peers
+
+    costs = TIMING | {"learn_us", "decide_us"}
+    learners = ["TD-AVQ no persistence", "tiles 5x ez mu=2", "tiles 2x ez mu=2"]
+    got = {}
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        run_peers(1, out, tasks=["critical_maze", "peg"], jobs=2, quick=True,
+                  learners=learners, backend=backend, lineup="ablation")  # fmt: skip
+        rows = json.loads((out / "peers.json").read_text())
+        got[backend] = sorted(
+            ({k: v for k, v in r.items() if k not in costs} for r in rows),
+            key=lambda r: (r["task"], r["peer"]),
+        )
+    assert [(r["task"], r["peer"]) for r in got["local"]] == [
+        ("critical_maze", "TD-AVQ no persistence"),
+        ("critical_maze", "tiles 5x ez mu=2"),
+        ("peg", "TD-AVQ no persistence"),
+        ("peg", "tiles 2x ez mu=2"),
+    ]
+    assert got["local"] == got["ray"]
+    for f in (tmp_path / "local").glob("*/*/seed0/success.npy"):
+        ray_f = tmp_path / "ray" / f.relative_to(tmp_path / "local")
+        assert np.array_equal(np.load(f), np.load(ray_f)), f
