@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from tdavq_ros.training import run_config
 from tdavq_ros.training.progress import Progress
@@ -94,7 +95,6 @@ def run_demo(
             procs["recorder"] = _start(
                 "tdavq_ros.nodes.recorder", ["-p", f"out:={bag}"], out_dir / "recorder.log", env
             )
-        time.sleep(1.0)  # let the recorder discover the sim's topics before the run starts
         procs["planner"] = _start(
             "tdavq_ros.nodes.planner",
             [
@@ -109,6 +109,8 @@ def run_demo(
                 "-p",
                 "exit_when_done:=true",
                 "-p",
+                "autostart:=false",  # activated once the recorder hears its topics (_watch)
+                "-p",
                 f"save_path:={ck}",
                 "-p",
                 f"seed:={seed}",
@@ -116,7 +118,7 @@ def run_demo(
             out_dir / "planner.log",
             env,
         )
-        rc = _watch(procs, trials, env)
+        rc = _watch(procs, trials, env, record)
     except KeyboardInterrupt:
         print("\ndemo: interrupted; stopping the nodes", file=sys.stderr)
         rc = 130
@@ -144,8 +146,63 @@ def run_demo(
     return 0 if rc in (0, 130) else rc
 
 
-def _watch(procs: dict[str, subprocess.Popen], trials: int, env: dict[str, str]) -> int:
-    """Progress from the planner's ~/trial topic until the planner exits."""
+def _transition(
+    node: Any, ex: Any, procs: dict[str, subprocess.Popen], transition: int, timeout: float = 30.0
+) -> bool:
+    """Ask the planner's lifecycle for a transition; False if it refused or never answered."""
+    from lifecycle_msgs.srv import ChangeState
+
+    cli = node.create_client(ChangeState, "/tdavq_planner/change_state")
+    end = time.monotonic() + timeout
+    while not cli.service_is_ready() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.1)
+        if procs["planner"].poll() is not None:
+            return False
+    req = ChangeState.Request()
+    req.transition.id = transition
+    fut = cli.call_async(req)
+    while not fut.done() and time.monotonic() < end and procs["planner"].poll() is None:
+        ex.spin_once(timeout_sec=0.1)
+    return bool(fut.done() and fut.result() is not None and fut.result().success)
+
+
+def _recorder_hears_all(node: Any) -> bool:
+    """Every recorded topic that has a publisher now has the recorder's subscription too."""
+    from tdavq_ros.nodes.recorder import DEFAULT_TOPICS
+
+    for t in (x if x.startswith("/") else "/" + x for x in DEFAULT_TOPICS):
+        if node.count_publishers(t) and not any(
+            i.node_name == "tdavq_recorder" for i in node.get_subscriptions_info_by_topic(t)
+        ):
+            return False
+    return True
+
+
+def _start_run(node: Any, ex: Any, procs: dict[str, subprocess.Popen], record: bool) -> str:
+    """Configure the planner, wait until the recorder (and this watcher) hear its topics, then
+    activate it: a bag that misses the first trials is what a fixed sleep gave on a fast run."""
+    from lifecycle_msgs.msg import Transition
+
+    if not _transition(node, ex, procs, Transition.TRANSITION_CONFIGURE):
+        return "the planner did not configure (see planner.log)"
+    end = time.monotonic() + 30.0
+    while time.monotonic() < end and not (
+        (not record or _recorder_hears_all(node))
+        and node.count_subscribers("/tdavq_planner/trial") >= 1 + record
+    ):
+        ex.spin_once(timeout_sec=0.1)
+    if time.monotonic() >= end:
+        return "the recorder did not subscribe to the planner's topics within 30 s"
+    if not _transition(node, ex, procs, Transition.TRANSITION_ACTIVATE):
+        return "the planner did not activate (see planner.log)"
+    return ""
+
+
+def _watch(
+    procs: dict[str, subprocess.Popen], trials: int, env: dict[str, str], record: bool = True
+) -> int:
+    """Start the run (``_start_run``), then progress from the planner's ~/trial topic until
+    the planner exits."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -168,8 +225,12 @@ def _watch(procs: dict[str, subprocess.Popen], trials: int, env: dict[str, str])
     node.create_subscription(
         Float64MultiArray, "/tdavq_planner/trial", lambda m: rows.append(list(m.data)), LOCKSTEP_QOS
     )
-    bar = Progress(trials, "demo")
     try:
+        why = _start_run(node, ex, procs, record)
+        if why:
+            print(f"demo: {why}", file=sys.stderr)
+            return procs["planner"].poll() or 1
+        bar = Progress(trials, "demo")
         while True:
             ex.spin_once(timeout_sec=0.1)
             if rows:
