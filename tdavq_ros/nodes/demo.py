@@ -179,20 +179,17 @@ def _recorder_hears_all(node: Any) -> bool:
 
 
 def _start_run(node: Any, ex: Any, procs: dict[str, subprocess.Popen], record: bool) -> str:
-    """Configure the planner, wait until the recorder (and this watcher) hear its topics, then
-    activate it: a bag that misses the first trials is what a fixed sleep gave on a fast run."""
+    """Configure the planner, wait until the recorder hears its topics, then activate it: a bag
+    that misses the first trials is what a fixed sleep gave on a fast run."""
     from lifecycle_msgs.msg import Transition
 
     if not _transition(node, ex, procs, Transition.TRANSITION_CONFIGURE):
         return "the planner did not configure (see planner.log)"
     end = time.monotonic() + 30.0
-    while time.monotonic() < end and not (
-        (not record or _recorder_hears_all(node))
-        and node.count_subscribers("/tdavq_planner/trial") >= 1 + record
-    ):
+    while record and not _recorder_hears_all(node):
+        if time.monotonic() >= end:
+            return "the recorder did not subscribe to the planner's topics within 30 s"
         ex.spin_once(timeout_sec=0.1)
-    if time.monotonic() >= end:
-        return "the recorder did not subscribe to the planner's topics within 30 s"
     if not _transition(node, ex, procs, Transition.TRANSITION_ACTIVATE):
         return "the planner did not activate (see planner.log)"
     return ""
