@@ -32,12 +32,11 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_core.py
 
-# mutation testing of the learning core (slow: not part of `make test`); prints the score
+# mutation testing by area (slow: not part of `make test`); `make mutation AREAS="bags core"`
+AREAS ?=
 mutation: $(STAMP)
 	$(BIN)/python -m pip install -q "mutmut==3.8.*"
-	rm -rf mutants
-	$(BIN)/mutmut run > mutants.log 2>&1 || true
-	$(BIN)/python bench/mutation_score.py
+	$(BIN)/python bench/mutation.py $(AREAS)
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info mutants mutants.log
+	rm -rf $(VENV) build install log *.egg-info mutants mutants.log .mutation

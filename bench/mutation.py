@@ -1,0 +1,228 @@
+"""Mutation testing by area: ``python bench/mutation.py [AREA ...] [--jobs N]`` (``make mutation``).
+
+Each area is a set of modules and the in-process tests that guard them. An area runs in a copy
+of the working tree of its own (``.mutation/<area>/``, git-ignored), so areas
+can run one after another or side by side and a run never touches the checkout. mutmut's own
+per-function test selection keeps each mutant's run to the tests that call the mutated code.
+
+The score of an area is killed / (all - equivalent). Equivalent mutants (no test can tell them
+from the original) are listed with the reason in ``bench/mutation_equivalent.txt``, one
+``mutant-name  reason`` per line, for every area; mutant names follow the code, so they are
+re-reviewed after edits. ``--score-only`` prints the scores of the last runs without running.
+
+Tests that start real processes are left out of the selection: a subprocess imports the
+installed package, not the mutated copy, so it could only ever report "survived".
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EQUIVALENT = ROOT / "bench" / "mutation_equivalent.txt"
+TARGET = 0.90
+
+
+@dataclass(frozen=True)
+class Area:
+    mutate: tuple[str, ...]  # globs of the files mutated (mutmut's only_mutate)
+    tests: tuple[str, ...]  # pytest selection
+
+
+AREAS: dict[str, Area] = {
+    "core": Area(
+        ("tdavq_ros/core/*",),
+        (
+            "test/test_core_fig3.py",
+            "test/test_core_properties.py",
+            "test/test_core_errors.py",
+            "test/test_core_edges.py",
+            "test/test_core_options.py",
+            "test/test_core_contracts.py",
+            "test/test_tiles.py",
+            "test/test_trainer.py",
+            "test/test_node_logic.py",
+            "test/test_settings.py",
+        ),
+    ),
+    "node_logic": Area(
+        ("tdavq_ros/training/input_gate.py", "tdavq_ros/training/reset_loop.py"),
+        ("test/test_node_logic.py", "test/test_online.py"),
+    ),
+    "training": Area(
+        (
+            "tdavq_ros/training/trainer.py",
+            "tdavq_ros/training/tasks.py",
+            "tdavq_ros/training/autosave.py",
+            "tdavq_ros/training/trial_log.py",
+            "tdavq_ros/training/online.py",
+            "tdavq_ros/training/trial_cycle.py",
+            "tdavq_ros/training/run_config.py",
+            "tdavq_ros/training/motion.py",
+        ),
+        (
+            "test/test_trainer.py",
+            "test/test_training.py",
+            "test/test_online.py",
+            "test/test_motion.py",
+            "test/test_settings.py",
+        ),
+    ),
+    "experiments": Area(
+        (
+            "tdavq_ros/experiments/backend.py",
+            "tdavq_ros/experiments/runs.py",
+            "tdavq_ros/experiments/report.py",
+            "tdavq_ros/experiments/sweep.py",
+        ),
+        ("test/test_experiments.py", "test/test_backend.py"),
+    ),
+    "bags": Area(
+        ("tdavq_ros/bags/analysis.py", "tdavq_ros/bags/layouts.py"),
+        ("test/test_bags.py",),
+    ),
+    "worlds": Area(
+        ("sim_bridge/maze.py", "sim_bridge/peg.py", "sim_bridge/raster.py"),
+        ("test/test_worlds.py",),
+    ),
+}
+
+
+def _tracked_files() -> list[str]:
+    out = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return [f for f in out.splitlines() if (ROOT / f).is_file()]
+
+
+def _config(area: Area) -> str:
+    def lines(key: str, values: tuple[str, ...]) -> str:
+        return f"{key}=" + "\n  ".join(values)
+
+    return "\n".join(
+        [
+            "[mutmut]",
+            "source_paths=tdavq_ros/\n  sim_bridge/",
+            lines("only_mutate", area.mutate),
+            lines("pytest_add_cli_args_test_selection", area.tests),
+            "also_copy=config/\n  test/\n  tdavq_ros/\n  sim_bridge/\n  bench/",
+            "",
+        ]
+    )
+
+
+def workdir(name: str) -> Path:
+    return ROOT / ".mutation" / name
+
+
+def prepare(name: str) -> Path:
+    """A fresh copy of the working tree with the area's mutmut configuration."""
+    wd = workdir(name)
+    shutil.rmtree(wd, ignore_errors=True)
+    for f in _tracked_files():
+        dst = wd / f
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, dst)
+    (wd / "setup.cfg").write_text(_config(AREAS[name]))
+    return wd
+
+
+def equivalent() -> dict[str, str]:
+    out: dict[str, str] = {}
+    for line in EQUIVALENT.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            mutant, _, why = line.strip().partition(" ")
+            out[mutant] = why.strip()
+    return out
+
+
+def status(wd: Path) -> dict[str, str]:
+    mutmut = str(Path(sys.executable).parent / "mutmut")
+    out = subprocess.run(
+        [mutmut, "results", "--all", "true"], cwd=wd, capture_output=True, text=True
+    ).stdout
+    result = {}
+    for line in out.splitlines():
+        mutant, sep, state = line.strip().rpartition(": ")
+        if sep:
+            result[mutant] = state
+    return result
+
+
+def score(states: dict[str, str], eq: dict[str, str]) -> tuple[int, int, list[str]]:
+    """(killed, non-equivalent, survivors) of one area."""
+    considered = [m for m in states if m not in eq]
+    killed = sum(states[m] == "killed" for m in considered)
+    survivors = [m for m in considered if states[m] != "killed"]
+    return killed, len(considered), survivors
+
+
+def report(name: str, eq: dict[str, str], seconds: float | None) -> float:
+    wd = workdir(name)
+    if not (wd / "mutants").is_dir():
+        print(f"{name}: not run (python bench/mutation.py {name})")
+        return float("nan")
+    states = status(wd)
+    killed, considered, survivors = score(states, eq)
+    counts = Counter(states.values())
+    frac = killed / considered if considered else float("nan")
+    took = f" in {seconds / 60:.1f} min" if seconds is not None else ""
+    print(
+        f"{name}: {killed}/{considered} = {frac:.1%} of the non-equivalent mutants killed{took} "
+        f"({len(states)} mutants: "
+        + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        + f"; {len(states) - considered} equivalent)"
+    )
+    for m in survivors:
+        print(f"  {states[m]}: {m}   (cd .mutation/{name} && mutmut show {m})")
+    return frac
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("areas", nargs="*", help=f"of {', '.join(AREAS)} (default: all)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2, help="mutmut workers")
+    ap.add_argument("--score-only", action="store_true", help="score the last runs only")
+    args = ap.parse_args(argv)
+    names = args.areas or list(AREAS)
+    unknown = [n for n in names if n not in AREAS]
+    if unknown:
+        ap.error(f"unknown area {', '.join(map(repr, unknown))}: the areas are {', '.join(AREAS)}")
+    eq = equivalent()
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    took: dict[str, float] = {}
+    if not args.score_only:
+        mutmut = str(Path(sys.executable).parent / "mutmut")
+        for name in names:
+            wd = prepare(name)
+            print(f"{name}: mutmut in .mutation/{name}/ (its log: mutmut.log there)", flush=True)
+            t0 = time.monotonic()
+            with open(wd / "mutmut.log", "w") as log:
+                subprocess.run(
+                    [mutmut, "run", "--max-children", str(args.jobs)],
+                    cwd=wd,
+                    env=env,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
+            took[name] = time.monotonic() - t0
+    low = [n for n in names if not report(n, eq, took.get(n)) >= TARGET]
+    if low:
+        print(f"below {TARGET:.0%}: {', '.join(low)}")
+    return 1 if low else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
