@@ -101,8 +101,7 @@ def test_merge_never_grows_and_averages(data, dim, n_actions, m, order, metric, 
         np.testing.assert_array_equal(a.q[: len(keep)], q[keep])
         for c, qq in zip(a.codewords[len(keep) :], a.q[len(keep) :]):
             np.testing.assert_allclose(qq, expected[tuple(c)])
-    if not pairs:
-        assert after == before
+    assert (after < before) == bool(pairs)  # a qualifying pair is always merged
 
 
 def brute_force_pairs(cw, q, rho, metric, pair):

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from tdavq_ros.experiments.peers import (
+    DQN_SHARE,
     dqn_available,
     lineup_for,
     parse_overrides,
     parse_trials,
+    peer_dir,
     peers_for,
     run_peer,
     run_peers,
@@ -17,6 +19,7 @@ from tdavq_ros.experiments.peers import (
     task_config,
     verdict,
 )
+from tdavq_ros.experiments.runs import SOLVED
 
 
 def test_peers_quick_writes_table_and_figure(tmp_path):
@@ -26,7 +29,18 @@ def test_peers_quick_writes_table_and_figure(tmp_path):
         assert f"| {name} |" in text, name
     assert (tmp_path / "peers_critical_maze.png").stat().st_size > 1000
     assert (tmp_path / "peers_critical_maze_costs.png").stat().st_size > 1000
-    assert "Most seeds solved:" in text or "No learner solved a seed." in text
+    # the verdict's first sentence, from the runs' own per-trial successes
+    runs = {
+        peer.name: peer_dir(tmp_path, "critical_maze", peer) / "seed0" / "success.npy"
+        for peer in lineup_for("peers", "critical_maze", DQN_SHARE)
+    }
+    solved = {n: float(np.mean(np.load(f)[-100:])) >= SOLVED for n, f in runs.items() if f.exists()}
+    assert len(solved) >= 5  # every learner but DQN (skipped without the baselines extra)
+    if any(solved.values()):
+        best = ", ".join(n for n, ok in solved.items() if ok)
+        assert f"Most seeds solved: {best} (1/1)." in text
+    else:
+        assert "No learner solved a seed." in text
     assert "cells" in text and "weights touched" in text
 
 

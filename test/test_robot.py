@@ -297,9 +297,10 @@ def test_operator_mode_waits_for_continue(tmp_path):
             fut = cont.call_async(Trigger.Request())
             assert spin_until(ex, fut.done, 10) and fut.result().success
             assert spin_until(ex, lambda: len(trials) == 2, 30)
-            fut = cont.call_async(Trigger.Request())  # too soon: the trial runs... or waits
-            assert spin_until(ex, fut.done, 10)
-            spin_for(ex, 0.5)
+            # the summary and the wait for a person come from one callback: by the time the
+            # summary is here, the planner waits again (refusals: the next test)
+            fut = cont.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 10) and fut.result().success, fut.result().message
     finally:
         pl.stop()
     assert drv.resets == 0 and "waiting for a person" in pl.output()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import subprocess
 import sys
 import time
@@ -55,11 +56,12 @@ def test_phases_step_limit_goal_reset_and_budget():
 
 def test_the_trainer_is_the_loop_of_fig3():
     """train() through the Trainer gives exactly what a plain loop over the core gives."""
-    cfg = run_config.load("open_maze").replace(merge_every=7)
+    base = run_config.load("open_maze")  # rho 0.3: merges at most of the 7-trial marks
+    cfg = base.replace(merge_every=7, learner=dataclasses.replace(base.learner, rho=0.3))
     got, res = train(cfg, seed=4, trials=40)
     ref = cfg.make_agent(4)
     world, task = cfg.make_world(), cfg.make_task()
-    steps = []
+    steps, merged = [], []
     try:
         for i in range(40):
             obs, _ = world.reset(seed=4 if i == 0 else None)
@@ -73,14 +75,18 @@ def test_the_trainer_is_the_loop_of_fig3():
                     break
             ref.end_trial()
             if ref.trial % 7 == 0:
-                ref.merge()
+                before, after = ref.merge()
+                merged.append(before - after)
+            else:
+                merged.append(0)
             steps.append(n)
     finally:
         world.close()
     assert [r.steps for r in res] == steps
     np.testing.assert_array_equal(got.codewords, ref.codewords)
     np.testing.assert_array_equal(got.q, ref.q)
-    assert any(r.merged for r in res) or got.merges == ref.merges
+    assert sum(merged) > 0  # the run merges, so the cadence below is checked
+    assert [r.merged for r in res] == merged and got.merges == ref.merges
 
 
 def mergeable() -> TDAVQ:
