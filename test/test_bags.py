@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import time
@@ -13,6 +14,7 @@ from rostest_util import new_domain, probe_node, spin_until, start
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from tdavq_ros.bags.analysis import BagError, analyze
+from tdavq_ros.bags.layouts import DECISION_FIELDS, TRIAL_FIELDS
 from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
 from tdavq_ros.nodes import ros_io
 
@@ -377,19 +379,200 @@ def test_snapshot_layout_roundtrip():
 
 
 def test_trial_paths_are_cut_at_each_reset():
-    """Two trials of one-unit steps with a reset jump between them: two paths, neither holds
-    the jump, each starts where its trial started."""
+    """Three trials of half-unit steps. A trial's summary arrives after its last pose, and the
+    robot is put back only after that: each window from one summary to the next opens with
+    poses still at the last trial's end, then the reset's jump. Each path is its trial's own
+    poses, from its start, with no line across a jump; the last window before any summary (a
+    run cut short) is not a trial."""
     from tdavq_ros.bags.analysis import BagData, _trial_paths
 
     d = BagData()
     t = 0
-    for first, n in (((0.0, 0.0), 5), ((9.0, 9.0), 4)):
+    starts = [(0.0, 0.0), (9.0, 9.0), (4.0, -3.0)]
+    lengths = [5, 4, 6]
+    for i, (first, n) in enumerate(zip(starts, lengths)):
+        if i:  # still where the last trial ended, until the reset moves it
+            for _ in range(2):
+                t += 10
+                d.poses.append((t, *d.poses[-1][1:]))
         for k in range(n):
             t += 10
             d.poses.append((t, first[0] + 0.5 * k, first[1]))
-        d.trials.append((t + 1, [len(d.trials) + 1, n, 0, 0, 1, 0]))
+        d.trials.append((t + 1, [i + 1, n, 0, 0, 1, 0]))
     paths = _trial_paths(d, 3)
-    assert len(paths) == 2
-    assert paths[0][0].tolist() == [0.0, 0.0] and paths[1][0].tolist() == [9.0, 9.0]
+    assert [p[0].tolist() for p in paths] == [list(s) for s in starts]
+    assert [len(p) for p in paths] == lengths
     for p in paths:
         assert np.linalg.norm(np.diff(p, axis=0), axis=1).max() <= 0.5
+    assert [p[0].tolist() for p in _trial_paths(d, 2)] == [list(s) for s in starts[1:]]
+    for k in range(3):  # a trial cut short, with no summary
+        d.poses.append((t + 10 * (k + 2), 20.0 + 0.5 * k, 0.0))
+    assert [len(p) for p in _trial_paths(d, 3)] == lengths
+
+
+@pytest.fixture
+def plot_calls(monkeypatch):
+    """The analysis's figures, recorded instead of drawn: {file stem: (args, kwargs)}."""
+    from tdavq_ros import plots
+
+    calls = {}
+
+    def record(name):
+        def fake(*args, **kwargs):
+            path = next(a for a in args if isinstance(a, os.PathLike))
+            calls[path.stem] = (name, args, kwargs)
+
+        return fake
+
+    for name in ("curves", "histogram", "partition_arrays"):
+        monkeypatch.setattr(plots, name, record(name))
+    return calls
+
+
+def _hand_bag(path, trials, poses, cmds, decisions, decoy_trials=(), snapshots=()):
+    """A bag from lists: trials [(t_ns, row)], poses [(t_ns, x, y)], cmds [(t_ns, stamp_ns)],
+    decisions [(t_ns, rows)], decoy ~/trial messages with another layout [(t_ns, data)] and
+    snapshots [(t_ns, codewords, q, scale)]."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    F, Lay, Dim = (T[f"std_msgs/msg/{n}"] for n in ("Float64MultiArray", "MultiArrayLayout",
+                                                     "MultiArrayDimension"))  # fmt: skip
+    Hdr, Stamp = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    G = {n: T[f"geometry_msgs/msg/{n}"] for n in ("PoseStamped", "Pose", "Point", "Quaternion",
+                                                  "TwistStamped", "Twist", "Vector3")}  # fmt: skip
+
+    def hdr(ns):
+        return Hdr(stamp=Stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="map")
+
+    def table(dims, data):
+        lay = Lay(dim=[Dim(label=lb, size=n, stride=n) for lb, n in dims], data_offset=0)
+        return F(layout=lay, data=np.asarray(data, dtype=float).ravel())
+
+    msgs = []  # (t, topic, type, message)
+    fa = "std_msgs/msg/Float64MultiArray"
+    for t, row in trials:
+        msgs.append((t, "/ns/tdavq_planner/trial", fa, table([(TRIAL_FIELDS, 6)], row)))
+    for t, data in decoy_trials:
+        msgs.append((t, "/ns/tdavq_planner/trial", fa, table([("something,else", 6)], data)))
+    for t, rows in decisions:
+        msgs.append((t, "/ns/tdavq_planner/decision", fa,
+                     table([("rows", len(rows)), (DECISION_FIELDS, 6)], rows)))  # fmt: skip
+    for t, x, y in poses:
+        pose = G["Pose"](position=G["Point"](x=x, y=y, z=0.0),
+                         orientation=G["Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))  # fmt: skip
+        msgs.append((t, "/ns/pose", "geometry_msgs/msg/PoseStamped",
+                     G["PoseStamped"](header=hdr(t), pose=pose)))  # fmt: skip
+    for t, cw, q, scale in snapshots:
+        label = f"columns:dim={cw.shape[1]};scale=" + ",".join(map(str, scale))
+        msgs.append((t, "/ns/tdavq_planner/snapshot", fa,
+                     table([("cells", len(cw)), (label, cw.shape[1] + q.shape[1])],
+                           np.hstack([cw, q]))))  # fmt: skip
+    zero = G["Vector3"](x=0.0, y=0.0, z=0.0)
+    for t, stamp in cmds:
+        tw = G["TwistStamped"](header=hdr(stamp), twist=G["Twist"](linear=zero, angular=zero))
+        msgs.append((t, "/ns/cmd_vel", "geometry_msgs/msg/TwistStamped", tw))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for t, topic, typ, m in sorted(msgs, key=lambda r: r[0]):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=ts)
+            w.write(conns[topic], t, ts.serialize_cdr(m, typ))
+
+
+def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_calls):
+    """Every number of summary.md and every figure's data, recomputed here from the lists the
+    bag was written from."""
+    rng = np.random.default_rng(3)
+    n_trials = 130
+    steps = rng.integers(3, 60, n_trials).astype(float)
+    success = (rng.random(n_trials) < np.linspace(0.1, 0.8, n_trials)).astype(float)
+    cells = np.minimum(np.arange(n_trials) // 4 + 5, 30).astype(float)
+    cells[-1] = 22.0  # merged at the end: the last differs from the max
+    trials = [(10**9 * (k + 1), [k + 1, steps[k], 1.0, success[k], cells[k], 0.1])
+              for k in range(n_trials)]  # fmt: skip
+    decoys = [(10**9 * (k + 1) + 5, [99.0] * 6) for k in range(0, n_trials, 10)]
+    stamps = np.cumsum(rng.choice([9, 10, 10, 11, 30], 400) * 10**6).astype(np.int64)
+    stamps = np.insert(stamps, 50, stamps[49])  # a repeated stamp: no period of zero
+    recv = stamps + rng.integers(0, 3 * 10**6, len(stamps))
+    recv = np.maximum.accumulate(recv)
+    pose_t = np.sort(rng.integers(0, int(recv[-1]), 300))
+    poses = [(int(t), 0.5 * i, 0.0) for i, t in enumerate(pose_t)]
+    dec = [[0.1 * i, 0.1 * i + 0.01 * (1 + i % 7), i % 4, [0, 0, 1, 2][i % 4], 1.0, 1]
+           for i in range(41)]  # fmt: skip
+    _hand_bag(tmp_path / "bag", trials, poses, list(zip(recv.tolist(), stamps.tolist())),
+              [(5, dec[:20]), (6, dec[20:])], decoys)  # fmt: skip
+    text = (analyze(tmp_path / "bag", tmp_path / "out") / "summary.md").read_text()
+
+    last = success[-100:]
+    ok = [s for s, w in zip(steps[-100:], last) if w]
+    per = [(b - a) / 1e6 for a, b in itertools.pairwise(stamps) if b > a]
+    lat = []
+    for t in recv:  # the newest pose received at or before each command
+        before = [p for p in pose_t if p <= t]
+        if before:
+            lat.append((t - before[-1]) / 1e6)
+    avg = sum(success[-100:]) / 100
+    dur = [1e3 * (r[1] - r[0]) for r in dec]
+    expected = [
+        f"- trials: {n_trials} (trial 1 to {n_trials})",
+        f"- success over the last 100 trials: {100 * last.mean():.0f}%",
+        f"- median steps of the last successful trials: {np.median(ok):.0f}",
+        "- cells at the end: 22 (max 30)",
+        f"- final moving-average success (100): {100 * avg:.0f}%",
+        f"- tick period: p50 {np.percentile(per, 50):.3f} ms, p99 {np.percentile(per, 99):.3f} "
+        f"ms ({len(per)} ticks)",
+        f"- observation-to-command latency: p50 {np.percentile(lat, 50):.3f} ms, p99 "
+        f"{np.percentile(lat, 99):.3f} ms",
+        f"- decisions (moves): 41: reached {100 * 21 / 41:.0f} %, blocked {100 * 10 / 41:.0f} %, "
+        f"timed out {100 * 10 / 41:.0f} %; move time p50 {np.median(dur):.1f} ms, "
+        f"{40 / (dec[-1][1] - dec[0][1]):.1f} decisions/s",
+    ]
+    for line in expected:
+        assert line in text, (line, text)
+    assert "Not in the bag (figures skipped): ~/snapshot (codebook)." in text
+    assert "| /ns/pose | 300 |" in text and f"| /ns/cmd_vel | {len(stamps)} |" in text
+    figs = {k: (name, args[0]) for k, (name, args, _) in plot_calls.items()}
+    assert sorted(figs) == ["cells", "latency", "learning", "move_time", "success", "tick_period"]
+    for stem, want in (("tick_period", per), ("latency", lat), ("move_time", dur)):
+        assert figs[stem][0] == "histogram"
+        np.testing.assert_allclose(figs[stem][1], want, rtol=1e-12, err_msg=stem)
+    for stem, want in (("learning", steps), ("success", success), ("cells", cells)):
+        assert figs[stem][0] == "curves" and list(figs[stem][1]) == ["run"]
+        np.testing.assert_array_equal(figs[stem][1]["run"][0], want, err_msg=stem)
+    assert plot_calls["learning"][2]["window"] == 20 and plot_calls["learning"][2]["logy"]
+    assert plot_calls["success"][2]["window"] == 100 and plot_calls["success"][2]["hline"] == 0.9
+
+
+@pytest.mark.parametrize("n_actions", [4, 8])
+def test_the_partition_figure_gets_the_snapshot_and_the_last_three_trials(
+    tmp_path, plot_calls, n_actions
+):
+    """The last snapshot (not the first) is drawn in its own scale with the compass of its
+    action count, and the poses of the last three trials as paths, cut at the resets."""
+    from tdavq_ros.training.tasks import COMPASS, EIGHT
+
+    trials, poses, t = [], [], 0
+    for k in range(5):  # trial k+1 starts at (k, 10 k) and walks 3 half-steps in x
+        for s in range(4):
+            t += 10**7
+            poses.append((t, k + 0.5 * s, 10.0 * k))
+        trials.append((t + 1, [k + 1, 4, 1.0, 1.0, 3, 0.1]))
+    rng = np.random.default_rng(1)
+    first = (5, rng.random((2, 2)), rng.random((2, n_actions)), (1.0, 1.0))
+    cw, q = rng.random((3, 2)), rng.random((3, n_actions))
+    last = (t + 2, cw, q, (0.25, 0.5))
+    _hand_bag(tmp_path / "b", trials, poses, [], [], snapshots=[first, last])
+    text = (analyze(tmp_path / "b", tmp_path / "o") / "summary.md").read_text()
+    assert f"- last codebook snapshot: 3 codewords, {n_actions} actions" in text
+    name, args, kwargs = plot_calls["partition"]
+    got_cw, got_q, scale, dirs, unit = args[:5]
+    np.testing.assert_array_equal(got_cw, cw)
+    np.testing.assert_array_equal(got_q, q)
+    assert list(scale) == [0.25, 0.5] and unit == 0.25
+    assert dirs is (COMPASS if n_actions == 4 else EIGHT)
+    paths = args[7]
+    assert [p[0].tolist() for p in paths] == [[2.0, 20.0], [3.0, 30.0], [4.0, 40.0]]
+    assert all(len(p) == 4 for p in paths)

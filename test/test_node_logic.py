@@ -148,6 +148,24 @@ def test_reset_without_an_answer_is_retried_with_backoff_then_recovers():
     assert len(ready) == 1
 
 
+def test_the_back_off_doubles_from_a_quarter_second_and_stops_at_ten():
+    """Eight refusals in a row: the k-th retry waits min(0.25 * 2**(k-1), 10) s (the documented
+    rule, written out here), so the back-off neither stops growing early nor runs past its cap."""
+    rl, clock, calls, _, ready, _ = loop("service")
+    rl.begin()
+    waits = []
+    for _ in range(8):
+        calls[-1].answer(False, "cannot home")
+        rl.answered(calls[-1])
+        t0, n = clock.t, len(calls)
+        while len(calls) == n and clock.t < t0 + 60:
+            clock.t += 0.01
+            rl.poll()
+        waits.append(clock.t - t0)
+    assert waits == pytest.approx([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 10.0, 10.0], abs=0.015)
+    assert rl.attempts == 8 and not ready
+
+
 def test_a_failed_answer_backs_off_and_a_missing_service_is_called_once_it_appears():
     rl, clock, calls, _, ready, _ = loop("service")
     rl.begin()
@@ -239,3 +257,23 @@ def test_a_ros_domain_another_process_holds_is_not_claimed_until_it_dies(tmp_pat
             child.kill()
             child.wait()
         release_domain()
+
+
+def test_a_domain_range_given_from_outside_is_the_only_one_claimed(tmp_path, monkeypatch):
+    """``TDAVQ_DOMAINS=LOW-HIGH`` (a CI runner's share of the ids): every claim falls inside it,
+    and a malformed range is refused with the variable's name."""
+    from tdavq_ros.nodes.domain import claim_domain, domain_range, release_domain
+
+    monkeypatch.setenv("TDAVQ_DOMAINS", "225-227")
+    try:
+        got = {claim_domain(folder=tmp_path) for _ in range(3)}
+        assert got == {225, 226, 227}
+        with pytest.raises(RuntimeError, match="225-227"):
+            claim_domain(folder=tmp_path)
+    finally:
+        release_domain()
+    assert domain_range({"TDAVQ_DOMAINS": " 7-7 "}) == (7, 7)
+    assert domain_range({}) == (20, 220)
+    for bad in ("7", "9-3", "a-b", "0-233", "-1-4"):
+        with pytest.raises(ValueError, match=r"TDAVQ_DOMAINS=.*LOW-HIGH"):
+            domain_range({"TDAVQ_DOMAINS": bad})

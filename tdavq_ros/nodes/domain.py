@@ -16,20 +16,43 @@ from pathlib import Path
 
 #: Fast DDS accepts domain ids 0-232; the low ones are left to people.
 LOW, HIGH = 20, 220
+#: ``TDAVQ_DOMAINS=LOW-HIGH`` narrows the ids claimed (a CI runner's share of a shared host)
+RANGE_VAR = "TDAVQ_DOMAINS"
 FOLDER = Path("/tmp/tdavq-ros-domains")
 
 _held: dict[int, int] = {}  # domain -> the open lock file's descriptor
 
 
+def domain_range(env: dict[str, str] | None = None) -> tuple[int, int]:
+    """(low, high) from ``TDAVQ_DOMAINS`` (``"100-140"``), else (LOW, HIGH)."""
+    text = (os.environ if env is None else env).get(RANGE_VAR, "").strip()
+    if not text:
+        return LOW, HIGH
+    lo, sep, hi = text.partition("-")
+    try:
+        low, high = int(lo), int(hi)
+    except ValueError:
+        low, high = -1, -1
+    if not sep or not 0 <= low <= high <= 232:
+        raise ValueError(
+            f"{RANGE_VAR}={text!r}: expected LOW-HIGH, two domain ids with 0 <= LOW <= HIGH <= 232"
+        )
+    return low, high
+
+
 def claim_domain(
     rng: random.Random | None = None,
-    low: int = LOW,
-    high: int = HIGH,
+    low: int | None = None,
+    high: int | None = None,
     exclude: frozenset[int] | set[int] = frozenset(),
     folder: Path = FOLDER,
 ) -> int:
-    """A domain id in ``low..high``, not in ``exclude``, that no other process on this machine
-    holds; held until :func:`release_domain` or this process's end."""
+    """A domain id in ``low..high`` (default: :func:`domain_range`), not in ``exclude``, that
+    no other process on this machine holds; held until :func:`release_domain` or this
+    process's end."""
+    if low is None or high is None:
+        dlow, dhigh = domain_range()
+        low, high = dlow if low is None else low, dhigh if high is None else high
     ids = [i for i in range(low, high + 1) if i not in _held and i not in exclude]
     (rng or random.Random()).shuffle(ids)
     try:
