@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from rostest_util import new_domain, probe_node, spin_until, start
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from tdavq_ros.bags.analysis import BagError, analyze
 from tdavq_ros.bags.layouts import DECISION_FIELDS, TRIAL_FIELDS
@@ -500,8 +500,11 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     recv = np.maximum.accumulate(recv)
     pose_t = np.sort(rng.integers(0, int(recv[-1]), 300))
     poses = [(int(t), 0.5 * i, 0.0) for i, t in enumerate(pose_t)]
-    dec = [[0.1 * i, 0.1 * i + 0.01 * (1 + i % 7), i % 4, [0, 0, 1, 2][i % 4], 1.0, 1]
+    # 41 moves in 0.82 s: outcomes reached 21, blocked 13, timed out 7; distinct durations
+    outcome = [0, 0, 1, 2, 0, 1]
+    dec = [[0.02 * i, 0.02 * i + 0.001 * (1 + (7 * i) % 41), i % 4, outcome[i % 6], 1.0, 1]
            for i in range(41)]  # fmt: skip
+    counts = [sum(outcome[i % 6] == k for i in range(41)) for k in (0, 1, 2)]
     _hand_bag(tmp_path / "bag", trials, poses, list(zip(recv.tolist(), stamps.tolist())),
               [(5, dec[:20]), (6, dec[20:])], decoys)  # fmt: skip
     text = (analyze(tmp_path / "bag", tmp_path / "out") / "summary.md").read_text()
@@ -526,8 +529,9 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
         f"ms ({len(per)} ticks)",
         f"- observation-to-command latency: p50 {np.percentile(lat, 50):.3f} ms, p99 "
         f"{np.percentile(lat, 99):.3f} ms",
-        f"- decisions (moves): 41: reached {100 * 21 / 41:.0f} %, blocked {100 * 10 / 41:.0f} %, "
-        f"timed out {100 * 10 / 41:.0f} %; move time p50 {np.median(dur):.1f} ms, "
+        f"- decisions (moves): 41: reached {100 * counts[0] / 41:.0f} %, blocked "
+        f"{100 * counts[1] / 41:.0f} %, timed out {100 * counts[2] / 41:.0f} %; move time p50 "
+        f"{np.median(dur):.1f} ms, "
         f"{40 / (dec[-1][1] - dec[0][1]):.1f} decisions/s",
     ]
     for line in expected:
@@ -542,6 +546,16 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     for stem, want in (("learning", steps), ("success", success), ("cells", cells)):
         assert figs[stem][0] == "curves" and list(figs[stem][1]) == ["run"]
         np.testing.assert_array_equal(figs[stem][1]["run"][0], want, err_msg=stem)
+    titles = {k: args[2:4] for k, (name, args, _) in
+              plot_calls.items()}  # fmt: skip
+    assert titles == {
+        "learning": ("Steps per trial", "steps (20-trial mean)"),
+        "success": ("Success rate", "success over 100 trials"),
+        "cells": ("Cells per trial", "cells"),
+        "tick_period": ("Control tick period (cmd_vel stamps)", "period (ms)"),
+        "latency": ("Observation-to-command latency (receive times)", "latency (ms)"),
+        "move_time": ("Time per decision (one move)", "move time (ms)"),
+    }
     assert plot_calls["learning"][2]["window"] == 20 and plot_calls["learning"][2]["logy"]
     assert plot_calls["success"][2]["window"] == 100 and plot_calls["success"][2]["hline"] == 0.9
 
@@ -576,3 +590,137 @@ def test_the_partition_figure_gets_the_snapshot_and_the_last_three_trials(
     paths = args[7]
     assert [p[0].tolist() for p in paths] == [[2.0, 20.0], [3.0, 30.0], [4.0, 40.0]]
     assert all(len(p) == 4 for p in paths)
+
+
+def test_table_and_snapshot_layouts_are_read_only_when_they_are_ours():
+    from tdavq_ros.bags.layouts import snapshot_from_msg, table_rows
+
+    def msg(dims, data):
+        return Float64MultiArray(
+            layout=MultiArrayLayout(
+                dim=[MultiArrayDimension(label=lb, size=n, stride=n) for lb, n in dims]
+            ),
+            data=[float(v) for v in data],
+        )
+
+    rows = [[1.0, 2.0, 3.0, 0.0, 1.0, 4.0], [5.0, 6.0, 7.0, 1.0, 0.5, 4.0]]
+    good = msg([("rows", 2), (DECISION_FIELDS, 6)], np.ravel(rows))
+    assert table_rows(good, DECISION_FIELDS) == rows
+    assert table_rows(good, TRIAL_FIELDS) == []  # another table
+    assert table_rows(msg([(DECISION_FIELDS, 6)], rows[0]), DECISION_FIELDS) == []  # 1 dim
+    old = msg([("cells", 2), ("columns:dim=1", 3)], [0.5, 1.0, 2.0, 0.7, 3.0, 4.0])
+    cw, q, scale = snapshot_from_msg(old)  # written before snapshots carried their scale
+    assert cw.tolist() == [[0.5], [0.7]] and q.tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    assert scale.tolist() == [1.0]
+
+
+def test_read_bag_edges_name_the_problem_and_read_what_is_there(tmp_path, plot_calls, capsys):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from tdavq_ros.bags.analysis import read_bag
+
+    with pytest.raises(BagError) as e:
+        read_bag(tmp_path / "nope")
+    assert str(e.value) == f"{tmp_path / 'nope'}: no such file or directory"
+    with Writer(tmp_path / "empty", version=9, storage_plugin=StoragePlugin.MCAP):
+        pass
+    with pytest.raises(BagError) as e:
+        read_bag(tmp_path / "empty")
+    assert str(e.value).endswith("are in the bag; it has: none")
+    # only poses, then only commands: each is a run worth analysing
+    _hand_bag(tmp_path / "p", [], [(10, 0.0, 0.0), (20, 0.5, 0.0)], [], [])
+    text = (analyze(tmp_path / "p") / "summary.md").read_text()
+    assert (tmp_path / "p_analysis" / "summary.md").exists()  # beside the bag by default
+    assert text.startswith(f"# Analysis of `{tmp_path / 'p'}`\n\n| topic | messages |\n|---|---|\n")
+    assert "Not in the bag (figures skipped): ~/trial (per-trial summaries), ~/snapshot " \
+           "(codebook), cmd_vel." in text  # fmt: skip
+    _hand_bag(tmp_path / "c", [], [], [(10, 10), (20, 20), (30, 30)], [])
+    deep = tmp_path / "x" / "y" / "z"
+    analyze(tmp_path / "c", deep)
+    text = (analyze(tmp_path / "c", deep) / "summary.md").read_text()  # again, same folder
+    assert "- tick period: p50 0.000 ms" in text and text.endswith(", pose.\n\n## Figures\n\n")
+    # three command stamps give two periods: enough; a period under 1 ms still counts
+    assert plot_calls["tick_period"][1][0].tolist() == pytest.approx([1e-5, 1e-5])
+    _hand_bag(tmp_path / "c2", [], [], [(10, 10), (20, 20)], [])
+    plot_calls.clear()
+    analyze(tmp_path / "c2")
+    assert "tick_period" not in plot_calls
+    good = tmp_path / "cut"
+    _write_bag(good)
+    (f,) = list(good.glob("*.mcap"))
+    f.write_bytes(f.read_bytes()[:-40])  # the end cut off: repaired in place, with a note
+    capsys.readouterr()
+    read_bag(good)
+    assert f"note: {f.name} had no end (recorder killed?); terminated it in place" in (
+        capsys.readouterr().err
+    )
+
+
+def test_plain_twist_commands_and_the_occupancy_threshold(tmp_path):
+    """cmd_vel as an unstamped Twist is counted (no tick period); a map cell is occupied from
+    50 % up (nav_msgs' convention), unknown (-1) is free."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from tdavq_ros.bags.analysis import read_bag
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    with Writer(tmp_path / "b", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cv = w.add_connection("/robot/cmd_vel", "geometry_msgs/msg/Twist", typestore=ts)
+        mp = w.add_connection("/map", "nav_msgs/msg/OccupancyGrid", typestore=ts)
+        v = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        for t in (5, 7):
+            w.write(cv, t, ts.serialize_cdr(T["geometry_msgs/msg/Twist"](linear=v, angular=v),
+                                            "geometry_msgs/msg/Twist"))  # fmt: skip
+        stamp = T["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+        origin = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=0.0),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        )
+        grid = T["nav_msgs/msg/OccupancyGrid"](
+            header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="map"),
+            info=T["nav_msgs/msg/MapMetaData"](
+                map_load_time=stamp, resolution=0.5, width=4, height=1, origin=origin
+            ),
+            data=np.array([49, 50, 51, -1], dtype=np.int8),
+        )
+        w.write(mp, 1, ts.serialize_cdr(grid, "nav_msgs/msg/OccupancyGrid"))
+    d = read_bag(tmp_path / "b")
+    assert d.cmd_recv == [5, 7] and d.cmd_stamps == []
+    occ, x0, y0, res = d.occupancy
+    assert occ.tolist() == [[False, True, True, False]] and (x0, y0, res) == (1.0, 2.0, 0.5)
+
+
+def test_trial_path_edges():
+    """A run with no summary is one path; a jump is a cut when longer than 3 median steps;
+    a pose received at a summary's own time belongs to the trial that summary ends; a trial
+    of one pose, or a trial left with one pose after its reset, has no path (and the trials
+    after it still do)."""
+    from tdavq_ros.bags.analysis import BagData, _trial_paths
+
+    d = BagData(poses=[(10 * k, 0.5 * k, 0.0) for k in range(5)])
+    assert [len(p) for p in _trial_paths(d, 3)] == [5]
+    d = BagData(poses=[(10, 0.0, 0.0), (20, 0.5, 0.0), (30, 1.0, 0.0), (40, 2.75, 0.0),
+                       (50, 3.25, 0.0), (60, 4.75, 0.0)])  # fmt: skip
+    # steps 0.5, 0.5, 1.75, 0.5, 1.5: median 0.5, so 1.75 is a cut and 1.5 (exactly 3x) is not
+    d.trials = [(60, [1, 6, 0, 0, 1, 0])]
+    (p,) = _trial_paths(d, 3)
+    assert p[:, 0].tolist() == [2.75, 3.25, 4.75]
+    d = BagData(poses=[(10, 0.0, 0.0), (20, 0.5, 0.0), (30, 1.0, 0.0),  # trial 1, ends at 30
+                       (40, 9.0, 9.0),  # trial 2: one pose
+                       (50, 9.0, 9.0), (60, 30.0, 0.0),  # trial 3: one pose after its reset
+                       (70, 30.0, 0.0), (80, 20.0, 0.0), (90, 20.5, 0.0),
+                       (100, 21.0, 0.0)])  # fmt: skip
+    d.trials = [(30, [1] * 6), (40, [2] * 6), (60, [3] * 6), (100, [4] * 6)]
+    paths = _trial_paths(d, 4)
+    assert [p[0].tolist() for p in paths] == [[0.0, 0.0], [20.0, 0.0]]
+    assert [len(p) for p in paths] == [3, 3]
+
+
+def test_latency_is_from_the_newest_pose_at_or_before_each_command():
+    from tdavq_ros.bags.analysis import BagData, _latencies
+
+    d = BagData(poses=[(100, 0.0, 0.0), (200, 0.0, 0.0)], cmd_recv=[50, 100, 150, 200, 260])
+    # 50: before any pose (left out); 100 and 200: at a pose's own time (0, kept)
+    assert _latencies(d).tolist() == pytest.approx([0.0, 50e-9, 0.0, 60e-9])

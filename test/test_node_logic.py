@@ -277,3 +277,122 @@ def test_a_domain_range_given_from_outside_is_the_only_one_claimed(tmp_path, mon
     for bad in ("7", "9-3", "a-b", "0-233", "-1-4"):
         with pytest.raises(ValueError, match=r"TDAVQ_DOMAINS=.*LOW-HIGH"):
             domain_range({"TDAVQ_DOMAINS": bad})
+
+
+def test_gate_edges_exactly_at_each_limit_and_the_range_input():
+    """A stamp exactly stale_after old or max_future ahead is still accepted (the limits are
+    "more than"), an equal stamp is not out of order, 0 turns a check off, the clock checks
+    run for any positive clock reading, forget drops one input only, and the range input
+    (stored, no task uses it) passes whatever it carries."""
+    ok = np.array([0.1, 0.1])
+    g = gate(stale_after=0.5, max_future=1.0)
+    assert g.why("pose", "map", ok, 99.5, 100.0) is None
+    assert g.why("pose", "map", ok, 99.4999, 100.0) == "stale"
+    assert g.why("pose", "map", ok, 101.0, 100.0) is None
+    assert g.why("pose", "map", ok, 101.0001, 100.0) == "future"
+    assert g.why("pose", "map", ok, 0.0, 0.5) is None and g.why("pose", "map", ok, -0.1, 0.5)
+    assert g.why("pose", "map", ok, 5.0, 0.5) == "future"  # a clock below 1 s still counts
+    off = gate()
+    assert off.why("pose", "map", ok, -1e9, 100.0) is None  # stale_after 0: off
+    assert off.why("pose", "map", ok, 1e9, 100.0) is None  # max_future 0: off
+    assert g.check("pose", "map", ok, 99.8, 100.0) and g.check("wrench", "map", np.zeros(3),
+                                                               99.8, 100.0)  # fmt: skip
+    assert g.check("pose", "map", ok, 99.8, 100.0)  # the same stamp again: not out of order
+    g.forget("pose")
+    assert g.stamp == {"wrench": 99.8}
+    assert g.why("range", "elsewhere", np.array([math.nan]), math.nan, 100.0) is None
+
+
+def test_gate_status_names_the_silent_inputs_and_counts_every_reason():
+    from tdavq_ros.training.online_status import OK, WARN
+
+    g = gate()
+    g.check("pose", "odom", np.array([0.1, 0.1]), 1.0, 1.0)
+    g.check("wrench", "map", np.zeros(3), 1.0, 1.0)
+    s = g.status(["pose", "wrench"])
+    assert s.name == "inputs" and s.level == WARN
+    assert s.message == "silent: pose, wrench (zero velocity)"
+    want = {"received_pose": 1, "received_wrench": 1, "silent": "pose,wrench"}
+    reasons = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
+    want.update({f"rejected_{r}": int(r == "frame") for r in reasons})
+    assert s.values == want
+    quiet = g.status([])
+    assert (quiet.level, quiet.message, quiet.values["silent"]) == (OK, "ok", "")
+
+
+def test_reset_loop_states_messages_and_edges():
+    """What /diagnostics and the log say in each state, in the loop's own words, and the
+    edges: a timeout is "more than", a retry is due at its time, a stale or unwanted answer
+    is ignored, an answer without a message is "no answer"."""
+    from tdavq_ros.training.online_status import ERROR, OK, WARN
+
+    with pytest.raises(ValueError) as e:
+        ResetLoop("bounce", 1.0, lambda: None, print, print)
+    assert str(e.value) == "reset_mode must be one of service, operator, none; got 'bounce'"
+
+    clock, calls, ready, errors, infos = Clock(), [], [], [], []
+    there = [False]
+
+    def call():
+        if not there[0]:
+            return None
+        calls.append(FakeFuture())
+        return calls[-1]
+
+    rl = ResetLoop("service", 1.0, call, lambda f: None, lambda: ready.append(clock.t),
+                   errors.append, infos.append, clock=clock)  # fmt: skip
+    assert (rl.active, rl.error, rl.waiting_operator, rl.absent) == (False, "", False, False)
+    assert rl.status("running") == ("reset", OK, "running",
+                                    {"mode": "service", "failed_attempts": 0,
+                                     "waiting_operator": False})  # fmt: skip
+    assert rl.operator_continue() is False
+    rl.begin()
+    assert errors == ["reset service not available: waiting for it"] and rl.absent is True
+    assert rl.status("resetting").message == (
+        "reset service not available (waiting for it); retrying (zero velocity)"
+    )
+    there[0] = True
+    rl.poll()
+    assert infos == ["reset service is there: calling it"] and rl.absent is False
+    clock.t = 1.0  # exactly the timeout after the call: not yet given up
+    rl.poll()
+    assert len(calls) == 1 and rl.attempts == 0
+    clock.t = 1.001
+    rl.poll()
+    assert rl.attempts == 1 and errors[-1] == (
+        "reset service gave no answer in 1 s (attempt 1); retrying in 0.25 s"
+    )
+    s = rl.status("resetting")
+    assert s.level == ERROR and s.values["failed_attempts"] == 1
+    assert s.message == "reset service gave no answer in 1 s; retrying (zero velocity)"
+    clock.t = 1.251  # the retry is due at 1.001 + 0.25
+    rl.poll()
+    assert len(calls) == 2
+    rl.answered(calls[0])  # the timed-out call's late answer
+    assert rl.active and rl.attempts == 1
+    calls[1]._res, calls[1]._done = type("R", (), {"success": False})(), True
+    rl.answered(calls[1])
+    assert rl.error == "reset service failed: no answer" and rl.attempts == 2
+    clock.t += 0.5
+    rl.poll()
+    calls[2].answer(False, "")
+    rl.answered(calls[2])
+    assert rl.error == "reset service failed: no answer"
+    clock.t += 1.0
+    rl.poll()
+    calls[3].answer(True)
+    rl.answered(calls[3])
+    assert infos[-1] == "reset service answered after 3 failed attempts" and ready
+    assert (rl.active, rl.error, rl.attempts, rl.absent) == (False, "", 0, False)
+    rl.answered(calls[3])  # an answer when no reset is wanted: nothing happens
+    assert len(ready) == 1
+
+    op = ResetLoop("operator", 1.0, call, print, lambda: ready.append("op"))
+    op.waiting_operator = True  # not active: nobody is waiting for a reset
+    assert op.operator_continue() is False
+    op.begin()
+    s = op.status("resetting")
+    assert (s.level, s.message) == (WARN, "waiting for a person: put the robot back, then "
+                                          "call ~/continue")  # fmt: skip
+    assert s.values == {"mode": "operator", "failed_attempts": 0, "waiting_operator": True}
+    assert op.operator_continue() is True and op.waiting_operator is False and op.active is False
