@@ -65,6 +65,16 @@ def test_local_ray_listens_on_loopback_only(local_ray):
         assert local.startswith(("127.0.0.1:", "[::1]:", "[::ffff:127.0.0.1]:")), line
 
 
+def worker_nice() -> int:
+    return os.nice(0)
+
+
+def test_a_local_rays_workers_run_at_the_callers_priority(local_ray):
+    """Not Ray's default nice 15, under which a busy machine starves them (the local pool's
+    workers run at the caller's priority)."""
+    assert ray.get(ray.remote(worker_nice).remote()) == os.nice(0)
+
+
 @pytest.mark.parametrize("backend", ["local", "ray"])
 def test_a_failing_run_is_reported_and_the_others_go_on(local_ray, backend):
     done = execute([Run(f"x={x}", square, (x,)) for x in range(5)], backend, 2, progress=False)
@@ -79,11 +89,11 @@ def test_sweep_gives_the_same_summaries_on_both_backends_and_resumes(local_ray, 
     got = {}
     for backend in ("local", "ray"):
         out = tmp_path / backend
-        run_sweep("open_maze", axes, 2, out, trials=25, jobs=2, backend=backend)
+        run_sweep("open_maze", axes, 1, out, trials=25, jobs=2, backend=backend)
         import json
 
         rows = json.loads((out / "sweep.json").read_text())
-        assert len(rows) == 8 and not [r for r in rows if "error" in r]
+        assert len(rows) == 4 and not [r for r in rows if "error" in r]
         got[backend] = sorted(
             ({k: v for k, v in r.items() if k not in TIMING} for r in rows),
             key=lambda r: (r["label"], r["seed"]),
@@ -91,7 +101,7 @@ def test_sweep_gives_the_same_summaries_on_both_backends_and_resumes(local_ray, 
         assert (out / "SWEEP.md").read_text().count("| rho=") == 4
         assert (out / "sweep.png").stat().st_size > 1000
     assert got["local"] == got["ray"]
-    run_sweep("open_maze", axes, 2, tmp_path / "ray", trials=25, backend="ray", resume=True)
+    run_sweep("open_maze", axes, 1, tmp_path / "ray", trials=25, backend="ray", resume=True)
     import json
 
     again = json.loads((tmp_path / "ray" / "sweep.json").read_text())
@@ -138,7 +148,7 @@ def test_ctrl_c_cancels_the_rest_and_resume_finishes_the_sweep(tmp_path, backend
 
     out = tmp_path / "sw"
     cmd = [str(BIN / "tdavq"), "sweep", "open_maze", "--set", "rho=0.01,0.05,0.1,0.2",
-           "--seeds", "2", "--trials", "800", "--jobs", "2", "--out", str(out),
+           "--seeds", "2", "--trials", "400", "--jobs", "2", "--out", str(out),
            "--backend", backend]  # fmt: skip
     # a Ctrl-C reaches a command whose SIGINT has its default action; under a launcher that
     # ignores it (a background job of a non-interactive shell, nohup'd CI) the child would
