@@ -638,6 +638,8 @@ def test_read_bag_edges_name_the_problem_and_read_what_is_there(tmp_path, plot_c
     deep = tmp_path / "x" / "y" / "z"
     analyze(tmp_path / "c", deep)
     text = (analyze(tmp_path / "c", deep) / "summary.md").read_text()  # again, same folder
+    assert (deep / "summary.md").read_text() == text and not (tmp_path / "c_analysis").exists()
+    assert "| /ns/cmd_vel | 3 |\n\n- tick period" in text
     assert "- tick period: p50 0.000 ms" in text and text.endswith(", pose.\n\n## Figures\n\n")
     # three command stamps give two periods: enough; a period under 1 ms still counts
     assert plot_calls["tick_period"][1][0].tolist() == pytest.approx([1e-5, 1e-5])
@@ -716,6 +718,28 @@ def test_trial_path_edges():
     paths = _trial_paths(d, 4)
     assert [p[0].tolist() for p in paths] == [[0.0, 0.0], [20.0, 0.0]]
     assert [len(p) for p in paths] == [3, 3]
+
+
+def test_trial_paths_without_a_reset_jump_and_of_two_poses():
+    """Reset-free: each trial goes on from where the last ended, so only the summaries' times
+    cut; a pose received at the summary's time is the ending trial's, not the next one's, and
+    two poses make a path."""
+    from tdavq_ros.bags.analysis import BagData, _trial_paths
+
+    d = BagData(poses=[(10, 0.0, 0.0), (20, 0.5, 0.0), (30, 1.0, 0.0), (40, 1.5, 0.0),
+                       (50, 2.0, 0.0), (60, 2.5, 0.0)])  # fmt: skip
+    d.trials = [(30, [1] * 6), (50, [2] * 6), (60, [3] * 6)]
+    paths = _trial_paths(d, 3)
+    assert [p[:, 0].tolist() for p in paths] == [[0.0, 0.5, 1.0], [1.5, 2.0]]
+
+
+def test_one_decision_has_no_rate(tmp_path, plot_calls):
+    from tdavq_ros.bags.analysis import _decisions
+
+    line = _decisions([[1.0, 1.25, 0, 1, 0.2, 1]], tmp_path)
+    assert line == (
+        "- decisions (moves): 1: reached 0 %, blocked 100 %, timed out 0 %; move time p50 250.0 ms"
+    )
 
 
 def test_latency_is_from_the_newest_pose_at_or_before_each_command():

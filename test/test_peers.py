@@ -78,16 +78,16 @@ def test_ablation_lineup_runs_its_options_and_counts_lucky_successes(tmp_path):
 
 def test_every_peer_reports_costs_and_memory(tmp_path):
     names = [p.name for p in peers_for("peg")]
-    r = run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 60)
+    r = run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 20)
     assert r["learn_us"] > 0 and r["decide_us"] > 0 and r["memory"] > 0
-    assert r["memory_kind"] == "weights touched" and r["trials"] == 60
+    assert r["memory_kind"] == "weights touched" and r["trials"] == 20
     # --resume reads a finished run back instead of running it again
     (tmp_path / "peg" / "tiles_5x" / "seed0" / "summary.json").write_text(
         json.dumps({**r, "marker": 1})
     )
-    assert run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 60, resume=True)["marker"]
+    assert run_peer("peg", names.index("tiles 5x"), 0, str(tmp_path), 20, resume=True)["marker"]
     assert "marker" not in run_peer(
-        "peg", names.index("tiles 5x"), 0, str(tmp_path), 30, resume=True
+        "peg", names.index("tiles 5x"), 0, str(tmp_path), 10, resume=True
     )
 
 
