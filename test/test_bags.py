@@ -330,6 +330,8 @@ def test_analyze_a_bag_written_by_rosbags_not_by_our_recorder(tmp_path):
     summary = (out / "summary.md").read_text()
     assert "trials: 120" in summary and "success over the last 100 trials: 100%" in summary
     assert "3 codewords" in summary and "tick period: p50 10.000 ms" in summary
+    figs = sorted(p.stem for p in out.glob("*.png"))
+    assert summary.endswith("## Figures\n\n" + "\n".join(f"![{f}]({f}.png)" for f in figs) + "\n")
     from tdavq_ros.bags.analysis import read_bag
 
     occ, x0, y0, res = read_bag(bag).occupancy  # the world recorded from the sim's map topic
@@ -494,7 +496,7 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     trials = [(10**9 * (k + 1), [k + 1, steps[k], 1.0, success[k], cells[k], 0.1])
               for k in range(n_trials)]  # fmt: skip
     decoys = [(10**9 * (k + 1) + 5, [99.0] * 6) for k in range(0, n_trials, 10)]
-    stamps = np.cumsum(rng.choice([9, 10, 10, 11, 30], 400) * 10**6).astype(np.int64)
+    stamps = np.cumsum(rng.integers(5 * 10**6, 40 * 10**6, 400))  # distinct periods (ns)
     stamps = np.insert(stamps, 50, stamps[49])  # a repeated stamp: no period of zero
     recv = stamps + rng.integers(0, 3 * 10**6, len(stamps))
     recv = np.maximum.accumulate(recv)
@@ -536,7 +538,7 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     ]
     for line in expected:
         assert line in text, (line, text)
-    assert "Not in the bag (figures skipped): ~/snapshot (codebook)." in text
+    assert "\n\nNot in the bag (figures skipped): ~/snapshot (codebook).\n" in text
     assert "| /ns/pose | 300 |" in text and f"| /ns/cmd_vel | {len(stamps)} |" in text
     figs = {k: (name, args[0]) for k, (name, args, _) in plot_calls.items()}
     assert sorted(figs) == ["cells", "latency", "learning", "move_time", "success", "tick_period"]
@@ -557,7 +559,7 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
         "move_time": ("Time per decision (one move)", "move time (ms)"),
     }
     assert plot_calls["learning"][2]["window"] == 20 and plot_calls["learning"][2]["logy"]
-    assert plot_calls["success"][2]["window"] == 100 and plot_calls["success"][2]["hline"] == 0.9
+    assert plot_calls["success"][2] == {"window": 100, "hline": 0.9, "hline_label": "90 %"}
 
 
 @pytest.mark.parametrize("n_actions", [4, 8])
@@ -582,6 +584,7 @@ def test_the_partition_figure_gets_the_snapshot_and_the_last_three_trials(
     text = (analyze(tmp_path / "b", tmp_path / "o") / "summary.md").read_text()
     assert f"- last codebook snapshot: 3 codewords, {n_actions} actions" in text
     name, args, kwargs = plot_calls["partition"]
+    assert args[6] == "Partition from the last snapshot" and kwargs["occupancy"] is None
     got_cw, got_q, scale, dirs, unit = args[:5]
     np.testing.assert_array_equal(got_cw, cw)
     np.testing.assert_array_equal(got_q, q)
@@ -748,3 +751,44 @@ def test_latency_is_from_the_newest_pose_at_or_before_each_command():
     d = BagData(poses=[(100, 0.0, 0.0), (200, 0.0, 0.0)], cmd_recv=[50, 100, 150, 200, 260])
     # 50: before any pose (left out); 100 and 200: at a pose's own time (0, kept)
     assert _latencies(d).tolist() == pytest.approx([0.0, 50e-9, 0.0, 60e-9])
+
+
+def test_failing_runs_foreign_topics_and_unreadable_bags_are_said_as_such(tmp_path, plot_calls):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from tdavq_ros.bags.analysis import read_bag
+
+    # trials only, none a success: analysed, and it says so
+    _hand_bag(
+        tmp_path / "t", [(10 * k, [k, 50, 0.0, 0.0, 4, 1.0]) for k in range(1, 6)], [], [], []
+    )
+    text = (analyze(tmp_path / "t", tmp_path / "to") / "summary.md").read_text()
+    assert "- success over the last 5 trials: 0%\n- no success yet\n" in text
+    # the map recorded from the sim goes with the partition figure
+    _write_bag(tmp_path / "m")
+    analyze(tmp_path / "m", tmp_path / "mo")
+    occ = plot_calls["partition"][2]["occupancy"]
+    assert occ[0].shape == (4, 6) and occ[1:] == (-0.5, -0.5, 0.25)
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(tmp_path / "f", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        for topic in ("/chatter", "/other"):
+            c = w.add_connection(topic, "std_msgs/msg/String", typestore=ts)
+            w.write(c, 1, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="x"),
+                                           "std_msgs/msg/String"))  # fmt: skip
+    with pytest.raises(BagError) as e:
+        read_bag(tmp_path / "f")
+    assert str(e.value).endswith("are in the bag; it has: /chatter, /other")
+    with Writer(tmp_path / "e", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        w.add_connection("/a/pose", "geometry_msgs/msg/PoseStamped", typestore=ts)
+        w.add_connection("/a/cmd_vel", "geometry_msgs/msg/TwistStamped", typestore=ts)
+    with pytest.raises(BagError) as e:
+        read_bag(tmp_path / "e")
+    assert str(e.value) == (
+        f"{tmp_path / 'e'}: it lists /a/cmd_vel, /a/pose but none of their messages could be "
+        "read (truncated bag?)"
+    )
+    (tmp_path / "e" / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n")
+    with pytest.raises(BagError) as e:
+        read_bag(tmp_path / "e")
+    assert str(e.value).startswith(f"{tmp_path / 'e'}: unreadable (truncated or corrupt?): ")
