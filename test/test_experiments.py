@@ -6,15 +6,20 @@ rates from the per-trial metrics.csv read with the csv module.
 """
 
 import csv
+import math
 import re
+import statistics
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from tdavq_ros.core import load
+from tdavq_ros.experiments import report
 from tdavq_ros.experiments.paper import EXPERIMENTS
 from tdavq_ros.experiments.report import load_summaries
 from tdavq_ros.training import run_config
@@ -140,3 +145,58 @@ def test_every_experiment_quick_smoke_writes_csv_figures_and_report(reproduced):
             when = r["trials"]
             assert f"Open maze (Fig. 5b) after {when} trials, {rule}" in rows
     assert rep.read_text().count("![") >= 10
+
+
+@settings(max_examples=60, deadline=None)
+@example([(100, True, 1.25, 20, 150)] * 4 + [(90, False, 1.0, 20, 150)])  # each edge exactly
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(20, 260),  # cells
+            st.booleans(),  # solved
+            st.one_of(st.just(math.nan), st.floats(1.0, 2.0)),  # greedy path / shortest
+            st.integers(5, 40),  # cells on the greedy path
+            st.integers(60, 300),  # peak cells
+        ),
+        min_size=1,
+        max_size=7,
+    )
+)
+def test_the_reports_per_seed_statistics_are_the_median_and_range(seeds):
+    """The fig6 rows of REPORT.md from per-seed records, recomputed here with the statistics
+    module: "median (min to max)" over seeds (a single value when all agree), the verdicts on
+    the median, seeds solved counted, a seed without a greedy path left out."""
+    runs = [
+        {"variant": "merge", "seed": k, "cells": c, "solved": ok, "greedy_stretch": s,
+         "cells_on_path": p, "max_cells": peak}
+        for k, (c, ok, s, p, peak) in enumerate(seeds)
+    ]  # fmt: skip
+    got = {
+        claim: (ours, verdict) for claim, _, ours, verdict in report.rows({"fig6": {"runs": runs}})
+    }
+
+    def stat(vals, fmt="{:.0f}"):
+        if not vals:
+            return "n/a"
+        med = fmt.format(statistics.median(vals))
+        lo, hi = min(vals), max(vals)
+        return med if lo == hi else f"{med} ({fmt.format(lo)}–{fmt.format(hi)})"
+
+    cells = [r["cells"] for r in runs]
+    close = abs(statistics.median(cells) - 90) <= 0.25 * 90
+    assert got["Critical maze with merging: cells after 5000 trials (Figs. 6, 7)"] == (
+        stat(cells), "close" if close else "fewer cells")  # fmt: skip
+    solved = sum(r["solved"] for r in runs)
+    assert got["Critical maze with merging: seeds solved (≥ 90 % over last 100)"] == (
+        f"{solved}/{len(runs)}", "yes" if solved >= 0.8 * len(runs) else "no")  # fmt: skip
+    stretch = [r["greedy_stretch"] for r in runs if not math.isnan(r["greedy_stretch"])]
+    assert got["Critical maze with merging: greedy path / shortest path"] == (
+        stat(stretch, "{:.2f}"),
+        "yes" if stretch and statistics.median(stretch) <= 1.25 else "no",
+    )
+    on_path = [r["cells_on_path"] for r in runs]
+    assert got["Critical maze: cells visited on the greedy path"] == (
+        stat(on_path), "more" if statistics.median(on_path) > 20 else "close")  # fmt: skip
+    peak = [r["max_cells"] for r in runs]
+    assert got["Critical maze: peak cells before merging brings them down (Fig. 7)"] == (
+        stat(peak), "fewer" if statistics.median(peak) < 150 else "close")  # fmt: skip
