@@ -250,3 +250,87 @@ def test_train_killed_with_sigkill_resumes_losing_at_most_the_running_trial(tmp_
     assert load(out / "checkpoint.npz").trial == saved + 5
     with open(metrics, newline="") as f:
         assert next(csv.reader(f))[-1] == "end"
+
+
+KILL_CHILD = r"""
+import os, sys
+import numpy as np
+from tdavq_ros.core import checkpoint as ck
+from tdavq_ros.training import run_config, trial_log
+from tdavq_ros.training.runner import train
+
+task, out, n, point, at = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4], int(sys.argv[5])
+cfg = run_config.load(task).replace(merge_every=4)
+world = cfg.make_world()
+if point == "mid_trial":  # the 5th world step of trial `at`
+    step, reset, count = world.step, world.reset, [0, 0]
+    def counting_reset(*a, **k):
+        count[:] = [count[0] + 1, 0]
+        return reset(*a, **k)
+    def killing_step(u):
+        count[1] += 1
+        if count == [at, 5]:
+            os._exit(9)
+        return step(u)
+    world.step, world.reset = killing_step, counting_reset
+elif point == "after_log_row":  # trial `at` is in the log, not yet in a checkpoint
+    append = trial_log.TrialLog.append
+    def killing_append(self, r):
+        append(self, r)
+        if r.trial == at:
+            os._exit(9)
+    trial_log.TrialLog.append = killing_append
+elif point in ("mid_checkpoint", "after_checkpoint"):
+    savez, replace, writes = np.savez, os.replace, [0]
+    def torn(f, **arrays):
+        writes[0] += 1
+        if writes[0] == at and point == "mid_checkpoint":
+            f.write(b"PK\x03\x04 half")
+            f.flush()
+            os._exit(9)
+        savez(f, **arrays)
+    def replaced(a, b):
+        replace(a, b)
+        if writes[0] == at and point == "after_checkpoint":
+            os._exit(9)
+    ck.np.savez, ck.os.replace = torn, replaced
+train(cfg, seed=3, trials=n, out=out, world=world, save_every=3)
+world.close()
+"""
+
+
+@pytest.mark.parametrize(
+    "point, at",
+    [("mid_trial", 8), ("after_log_row", 7), ("mid_checkpoint", 3), ("after_checkpoint", 2)],
+)
+def test_killed_at_each_point_the_log_matches_the_checkpoint_and_resuming_ends_as_one_run(
+    tmp_path, point, at
+):
+    """A run killed (os._exit: no finally, no flush) in a trial, between a trial's log row
+    and its checkpoint, inside a checkpoint write, and just after one: the checkpoint left is
+    whole and names a trial whose row is in the log; resumed from it, the log is cut back to
+    that trial and the run ends with the codebook, Q, RNG and log of a run never killed."""
+    task, n = "open_maze", 16
+    cfg = run_config.load(task).replace(merge_every=4)
+    whole, _ = train(cfg, seed=3, trials=n, out=tmp_path / "whole", save_every=3)
+    part = tmp_path / "part"
+    child = subprocess.run(
+        [sys.executable, "-c", KILL_CHILD, task, str(part), str(n), point, str(at)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert child.returncode == 9, child.stderr
+    saved = load(part / "checkpoint.npz")
+    logged = read_metrics(part / "metrics.csv")["trial"].tolist()
+    # saves at trials 3, 6, 9, ...: the checkpoint is the last whole one before the kill
+    want_saved = {"mid_trial": 6, "after_log_row": 6, "mid_checkpoint": 3 * (at - 1),
+                  "after_checkpoint": 3 * at}[point]  # fmt: skip
+    assert saved.trial == want_saved, (point, saved.trial)
+    assert saved.trial % 3 == 0 and logged[: saved.trial] == list(range(1, saved.trial + 1))
+    assert len(logged) >= saved.trial  # the log may run ahead of the checkpoint, never behind
+    assert not [f for f in part.iterdir() if f.name.endswith(".tmp")] or point == "mid_checkpoint"
+    resumed, _ = train(cfg, seed=3, trials=n - saved.trial, out=part, save_every=3,
+                       resume=part / "checkpoint.npz")  # fmt: skip
+    np.testing.assert_array_equal(resumed.codewords, whole.codewords)
+    np.testing.assert_array_equal(resumed.q, whole.q)
+    assert resumed.rng.bit_generator.state == whole.rng.bit_generator.state
+    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
