@@ -29,6 +29,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENT = ROOT / "bench" / "mutation_equivalent.txt"
 TARGET = 0.90
+#: what an area's copy of the tree holds beside the mutated sources (tests read docs/ too)
+COPIED = ("config/", "test/", "tdavq_ros/", "sim_bridge/", "bench/", "docs/", "README.md")
 
 
 @dataclass(frozen=True)
@@ -117,7 +119,7 @@ def _config(area: Area) -> str:
             "source_paths=tdavq_ros/\n  sim_bridge/",
             lines("only_mutate", area.mutate),
             lines("pytest_add_cli_args_test_selection", area.tests),
-            "also_copy=config/\n  test/\n  tdavq_ros/\n  sim_bridge/\n  bench/",
+            lines("also_copy", COPIED),
             "",
         ]
     )

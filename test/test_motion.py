@@ -148,3 +148,49 @@ def test_the_ramp_limits_the_change_of_the_command():
     vx, vy = ramped((0.0, 1.0), (1.0, 0.0), 0.1, 2.0)  # a turn: along the difference
     assert math.hypot(vx - 1.0, vy) == pytest.approx(0.2)
     assert (vx - 1.0) == pytest.approx(-vy)
+
+
+def test_the_motion_status_counts_outcomes_rate_and_bumps_over_the_last_moves():
+    """/diagnostics' motion entry, recomputed here: decisions per second over the last 100
+    ends, bumps (every outcome but reached) per 100 of the last 100, WARN once more than a
+    quarter of them timed out, and the limits in use."""
+    from tdavq_ros.training.motion import BLOCKED, REACHED, TIMEOUT, Motion
+    from tdavq_ros.training.online_status import OK, WARN
+
+    lim = limits(stall_time=0.2, step_timeout=2.0)
+    got = []
+    m = Motion(lim, [(1.0, 0.0)], got.append)
+    s = m.status()
+    assert (s.level, s.message) == (OK, "0.0 decisions/s, 0 bumps per 100")
+    assert m.rate() == 0.0
+    outcomes = [REACHED] * 80 + [BLOCKED] * 20 + [TIMEOUT] * 25 + [REACHED] * 5
+    for k, o in enumerate(outcomes):  # 130 moves, one every 0.04 s
+        m.start(0, np.zeros(2), 0.04 * k)
+        m.ended(o, 0.04 * k + 0.03, trial=1)
+    last = outcomes[-100:]
+    ends = [0.04 * k + 0.03 for k in range(len(outcomes))][-100:]
+    rate = 99 / (ends[-1] - ends[0])
+    bumps = 100.0 * sum(o != REACHED for o in last) / 100
+    assert m.rate() == pytest.approx(rate)
+    s = m.status()
+    assert s.name == "motion" and s.level == OK  # 25 timeouts of 100: not more than a quarter
+    assert s.message == f"{rate:.1f} decisions/s, {bumps:.0f} bumps per 100"
+    assert s.values == {
+        "decisions_per_s": f"{rate:.2f}",
+        "reached": 85,
+        "blocked": 20,
+        "timed_out": 25,
+        "bumps_per_100": f"{bumps:.1f}",
+        "speed": f"{lim.speed:.3g}",
+        "stall_time": "0.2",
+        "step_timeout": "2",
+    }
+    m.start(0, np.zeros(2), 9.0)
+    m.ended(TIMEOUT, 9.1, trial=2)  # 26 of the last 100
+    assert m.status().level == WARN
+    assert got[-1].trial == 2 and got[-1].outcome == TIMEOUT and got[-1].t_end == 9.1
+    same = Motion(lim, [(1.0, 0.0)])
+    for _ in range(3):  # ends at one instant: no rate rather than a division by zero
+        same.start(0, np.zeros(2), 1.0)
+        same.ended(REACHED, 1.0, trial=1)
+    assert same.rate() == 0.0

@@ -377,3 +377,38 @@ def test_merge_and_save_requests_answer_at_once_and_act_at_the_trial_boundary(tm
     assert sum(m.startswith("~/merge: cells before") for m in r.logs) == 2
     assert any(m.startswith("~/save: saved") and "at trial 1" in m for m in r.logs)
     assert load(tmp_path / "run.npz").trial == 1
+
+
+def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
+    """Each setting ``apply`` takes lands where it acts, and only there: the learner's (its
+    epsilon recomputed between trials, left alone inside one), the merge cadence, the save
+    cadence, the trial budget, the reset timeout, the input gate's clock limits, and the
+    move limits."""
+    r = Rig(tmp_path)
+    s, tr, a = r.session, r.session.trainer, r.session.agent
+    s.apply("learner.epsilon_start", 0.6)
+    assert a.config.epsilon_start == 0.6 and s.cfg.learner.epsilon_start == 0.6
+    assert a.epsilon == a.config.epsilon(a.trial) == 0.6  # between trials: at once
+    s.apply("run.merge_every", 7)
+    assert tr.merge_every == 7 and s.cfg.merge_every == 7
+    s.apply("save_every", 3)
+    assert tr.save_every == 3 and s.s.save_every == 3
+    s.apply("reset_timeout", 4.5)
+    assert s.trials.resets.timeout == 4.5
+    s.apply("stale_after", 0.25)
+    s.apply("max_future", 0.75)
+    assert (s.gate.stale_after, s.gate.max_future) == (0.25, 0.75)
+    s.apply("speed", 3.0)
+    assert s.motion.limits.speed == 3.0 and s.s.speed == 3.0
+    s.apply("max_trials", 5)
+    assert tr.budget == 5
+    s.activate()
+    while tr.phase.value != "running":
+        r.step()
+    eps = a.epsilon
+    s.apply("learner.epsilon_start", 0.1)  # inside a trial: the next trial's epsilon
+    assert a.config.epsilon_start == 0.1 and a.epsilon == eps
+    # the cadences act: a trial ends, and merges and saves follow the new numbers
+    while len(r.trials) < 3:
+        r.step()
+    assert tr.saver.saved_trial == 3
