@@ -412,3 +412,30 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
     while len(r.trials) < 3:
         r.step()
     assert tr.saver.saved_trial == 3
+
+
+def test_merge_and_save_answers_say_the_counts_and_the_failures(tmp_path):
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    while len(r.trials) < 3:
+        r.step()
+    assert s.trainer.phase.value != "running"  # between trials
+    s.apply("learner.rho", 1e9)  # every nearest-neighbour pair merges
+    before = s.agent.n_cells
+    ok, msg = s.trials.merge_request()
+    assert ok and s.agent.n_cells < before
+    assert msg == f"merged now: cells before {before}, after {s.agent.n_cells}"
+    assert r.logs[-1] == f"~/merge: cells before {before}, after {s.agent.n_cells}"
+    ok, msg = s.trials.save_request()
+    assert ok and msg == f"saved {tmp_path / 'run.npz'} at trial 3 ({s.agent.n_cells} cells)"
+
+    def boom():
+        raise RuntimeError("no snapshot")
+
+    s.trainer.save_now = boom
+    ok, msg = s.trials.save_request()
+    assert (ok, msg) == (False, "save failed: RuntimeError: no snapshot")
+    assert r.logs[-1] == "~/save: save failed: RuntimeError: no snapshot"
+    s.trials.trainer.agent = object()  # a learner without a codebook (the grid)
+    assert s.trials.merge_request() == (False, "the grid learner has no codebook to merge")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdavq_ros.core import TDAVQ, LearnerConfig, load
+from tdavq_ros.core import TDAVQ, LearnerConfig, load, read_extra
 from tdavq_ros.core import checkpoint as ck
 from tdavq_ros.training import run_config
 from tdavq_ros.training.autosave import Autosaver
@@ -333,4 +333,84 @@ def test_killed_at_each_point_the_log_matches_the_checkpoint_and_resuming_ends_a
     np.testing.assert_array_equal(resumed.codewords, whole.codewords)
     np.testing.assert_array_equal(resumed.q, whole.q)
     assert resumed.rng.bit_generator.state == whole.rng.bit_generator.state
+    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
+
+
+def test_a_new_budget_applies_between_trials_and_waits_for_a_running_one():
+    """set_budget: a done run with budget left goes on (through a reset), a run between
+    trials that is now past its budget is done, and a running trial is never cut: the new
+    budget acts at its end."""
+    a, task = agent(), Task(BOX)
+    tr = Trainer(a, task, max_steps=2, budget=1)
+    tr.observe(pose(0.5, 0.5))
+    tr.observe(pose(1.5, 0.5))
+    assert tr.observe(pose(2.5, 0.5)) == -1 and tr.phase is Phase.DONE and a.trial == 1
+    tr.set_budget(1)  # not more than done: stays done
+    assert tr.phase is Phase.DONE
+    tr.set_budget(3)
+    assert tr.phase is Phase.RESETTING
+    tr.set_budget(1)  # between trials and past it again: done
+    assert tr.phase is Phase.DONE
+    tr.set_budget(None)  # no limit
+    assert tr.phase is Phase.RESETTING
+    tr.world_reset()
+    assert tr.phase is Phase.WAITING
+    tr.set_budget(1)  # waiting for the first observation, and past it: done
+    assert tr.phase is Phase.DONE
+    tr.set_budget(None)
+    tr.world_reset()
+    tr.set_budget(2)  # waiting, one trial left: still waiting
+    assert tr.phase is Phase.WAITING
+    tr.observe(pose(0.5, 0.5))
+    assert tr.phase is Phase.RUNNING
+    tr.set_budget(0)  # inside a trial: it runs to its end, then the run is done
+    assert tr.phase is Phase.RUNNING
+    tr.observe(pose(1.5, 0.5))
+    tr.observe(pose(2.5, 0.5))
+    assert tr.phase is Phase.DONE and a.trial == 2
+
+
+def test_a_run_stopped_between_save_points_keeps_its_last_trial_and_world_stream(tmp_path):
+    """Seven trials with a save every five: the checkpoint at the end is trial 7 (written by
+    the closing save, with the world's random stream), and resuming it for three more ends as
+    ten trials in one go."""
+    cfg = run_config.load("open_maze")
+    whole, _ = train(cfg, seed=5, trials=10, out=tmp_path / "whole", save_every=5)
+    part = tmp_path / "part"
+    train(cfg, seed=5, trials=7, out=part, save_every=5)
+    assert load(part / "checkpoint.npz").trial == 7
+    extra = read_extra(part / "checkpoint.npz")
+    assert extra["seed"] == 5 and extra["world_rng"]["bit_generator"] == "PCG64"
+    resumed, _ = train(cfg, seed=5, trials=3, out=part, save_every=5,
+                       resume=part / "checkpoint.npz")  # fmt: skip
+    np.testing.assert_array_equal(resumed.q, whole.q)
+    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
+
+
+def test_ctrl_c_between_trials_saves_the_finished_trials_with_the_world_stream(tmp_path):
+    """A KeyboardInterrupt as the 8th trial's world reset begins (save every 5): the closing
+    save writes trial 7 with the world's random stream and the log's row count, and resuming
+    it ends as ten trials in one go."""
+    cfg = run_config.load("open_maze")
+    whole, _ = train(cfg, seed=5, trials=10, out=tmp_path / "whole", save_every=5)
+    world, resets = cfg.make_world(), [0]
+    reset = world.reset
+
+    def interrupted_reset(*a, **k):
+        resets[0] += 1
+        if resets[0] == 8:
+            raise KeyboardInterrupt
+        return reset(*a, **k)
+
+    world.reset = interrupted_reset
+    part = tmp_path / "part"
+    with pytest.raises(KeyboardInterrupt):
+        train(cfg, seed=5, trials=10, out=part, save_every=5, world=world)
+    world.close()
+    extra = read_extra(part / "checkpoint.npz")
+    assert load(part / "checkpoint.npz").trial == 7 and extra["log_rows"] == 7
+    assert extra["seed"] == 5 and extra["world_rng"]["bit_generator"] == "PCG64"
+    resumed, _ = train(cfg, seed=5, trials=3, out=part, save_every=5,
+                       resume=part / "checkpoint.npz")  # fmt: skip
+    np.testing.assert_array_equal(resumed.q, whole.q)
     assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
