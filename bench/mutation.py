@@ -76,6 +76,7 @@ AREAS: dict[str, Area] = {
             "test/test_online.py",
             "test/test_motion.py",
             "test/test_settings.py",
+            "test/test_node_logic.py",
         ),
     ),
     "experiments": Area(
@@ -164,8 +165,9 @@ def status(wd: Path) -> dict[str, str]:
 
 
 def score(states: dict[str, str], eq: dict[str, str]) -> tuple[int, int, list[str]]:
-    """(killed, non-equivalent, survivors) of one area."""
-    considered = [m for m in states if m not in eq]
+    """(killed, non-equivalent, survivors) of one area, over the mutants tested (a run stopped
+    early leaves the rest "not checked": they are counted apart, not as survivors)."""
+    considered = [m for m in states if m not in eq and states[m] != "not checked"]
     killed = sum(states[m] == "killed" for m in considered)
     survivors = [m for m in considered if states[m] != "killed"]
     return killed, len(considered), survivors
@@ -181,11 +183,14 @@ def report(name: str, eq: dict[str, str], seconds: float | None) -> float:
     counts = Counter(states.values())
     frac = killed / considered if considered else float("nan")
     took = f" in {seconds / 60:.1f} min" if seconds is not None else ""
+    unchecked = counts.get("not checked", 0)
+    if unchecked:
+        took += f", {unchecked} of {len(states)} not yet tested (a run stopped early)"
     print(
         f"{name}: {killed}/{considered} = {frac:.1%} of the non-equivalent mutants killed{took} "
         f"({len(states)} mutants: "
         + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-        + f"; {len(states) - considered} equivalent)"
+        + f"; {sum(m in eq for m in states)} equivalent)"
     )
     for m in survivors:
         print(f"  {states[m]}: {m}   (cd .mutation/{name} && mutmut show {m})")

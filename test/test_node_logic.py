@@ -396,3 +396,41 @@ def test_reset_loop_states_messages_and_edges():
                                           "call ~/continue")  # fmt: skip
     assert s.values == {"mode": "operator", "failed_attempts": 0, "waiting_operator": True}
     assert op.operator_continue() is True and op.waiting_operator is False and op.active is False
+
+
+def test_the_task_rejects_poses_and_wrenches_just_past_each_limit():
+    """The workspace box is the task's workspace widened by its margin, in metres
+    ((0 - 1, -8 - 1, 64 + 1, 30 + 1) units of 5 mm); a pose on its edge passes and one a
+    micrometre past any side is "workspace"; a force or torque at its limit passes and past it
+    is "wrench" (each component on its own); a non-finite value anywhere is "nan"; a range
+    reading is never judged."""
+    task = Task(PEG)
+    box = task._box
+    assert box == pytest.approx((-0.005, -0.045, 0.325, 0.155))
+    x0, y0, x1, y1 = box
+    mid = ((x0 + x1) / 2, (y0 + y1) / 2)
+    for edge in ((x0, mid[1]), (x1, mid[1]), (mid[0], y0), (mid[0], y1)):
+        assert task.reject("pose", np.array(edge)) is None, edge
+    for past in (
+        (x0 - 1e-6, mid[1]),
+        (x1 + 1e-6, mid[1]),
+        (mid[0], y0 - 1e-6),
+        (mid[0], y1 + 1e-6),
+    ):
+        assert task.reject("pose", np.array(past)) == "workspace", past
+    for k, limit in ((0, 100.0), (1, 100.0), (2, 4.0)):
+        for sign in (1, -1):
+            w = np.zeros(3)
+            w[k] = sign * limit
+            assert task.reject("wrench", w) is None, w
+            w[k] = sign * (limit + 1e-6)
+            assert task.reject("wrench", w) == "wrench", w
+    for bad in ([math.nan, 0.0], [0.0, math.inf], [-math.inf, math.inf]):
+        assert task.reject("pose", np.array(bad)) == "nan"
+    assert task.reject("wrench", np.array([0.0, math.nan, 0.0])) == "nan"
+    # finite values whose sum overflows are absurd, not "nan"
+    assert task.reject("pose", np.array([1e308, 1e308])) == "workspace"
+    assert task.reject("range", np.array([1e9, -1e9])) is None
+    free = Task(TaskParams(kind="peg", unit=0.005, workspace=(), max_force=0.0, max_torque=0.0))
+    assert free.reject("pose", np.array([1e6, -1e6])) is None  # no workspace: no box
+    assert free.reject("wrench", np.array([1e6, 1e6, 1e6])) is None  # 0: no limit
