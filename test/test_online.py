@@ -439,3 +439,64 @@ def test_merge_and_save_answers_say_the_counts_and_the_failures(tmp_path):
     assert r.logs[-1] == "~/save: save failed: RuntimeError: no snapshot"
     s.trials.trainer.agent = object()  # a learner without a codebook (the grid)
     assert s.trials.merge_request() == (False, "the grid learner has no codebook to merge")
+
+
+def test_each_decision_tells_the_learner_whether_its_move_was_blocked(tmp_path):
+    """The box's walls stop the robot: a move into one ends blocked, and the learner's next
+    step is told so (``blocked=True``, the bump); a move that reached is not a bump; the
+    decisions carry the number of the trial they belong to."""
+    r = Rig(tmp_path)
+    s = r.session
+    told = []
+    observe = s.trainer.observe
+
+    def spy(obs, blocked=None):
+        told.append(blocked)
+        return observe(obs, blocked)
+
+    s.trainer.observe = spy
+    s.activate()
+    for _ in range(400):
+        r.step()
+        if len(r.trials) >= 4 and any(d.outcome == "blocked" for d in r.decisions):
+            break
+    outcomes = [d.outcome for d in r.decisions]
+    assert "blocked" in outcomes and "reached" in outcomes, outcomes
+    # the first observe of a trial starts it (nothing to tell); every later one follows a move
+    following = [b for b in told if b is not None]
+    assert following == [o != "reached" for o in outcomes[: len(following)]]
+    assert len(following) >= len(outcomes) - 1
+    ends = {t.trial: t.steps for t in r.trials}
+    for trial, steps in ends.items():
+        assert sum(d.trial == trial for d in r.decisions) == steps, (trial, steps)
+
+
+def test_the_codebook_is_published_every_snapshot_every_trials_and_merges_are_logged(tmp_path):
+    """With snapshot_every 2 and a merge after every second trial (rho so large that every
+    nearest pair merges): the codebook goes out after trials 2, 4, 6 (and after each merge
+    done at once); each trial that merged is logged with its counts, the others are not; the
+    budget's end is logged and published."""
+    r = Rig(tmp_path, snapshot_every=2, max_trials=6)
+    published, done = [], []
+    r.session.hooks.codebook = lambda: published.append(r.session.agent.trial)
+    r.session.hooks.done = lambda: done.append(r.session.agent.trial)
+    r.session.apply("learner.rho", 1e9)
+    r.session.apply("run.merge_every", 2)
+    r.session.activate()
+    for _ in range(200):
+        r.step()
+        if done:
+            break
+    assert [t.trial for t in r.trials] == [1, 2, 3, 4, 5, 6] and done == [6]
+    assert published[:3] == [2, 4, 6] and published[3:] == [6]  # + the final one at the end
+    merged = {t.trial: t.merged for t in r.trials}
+    for t in r.trials:
+        said = [m for m in r.logs if m.startswith(f"trial {t.trial} (")]
+        if merged[t.trial]:
+            assert len(said) == 1 and said[0].endswith(f", merged away {t.merged} cells"), said
+            ok = sum(x.success for x in r.trials[: t.trial]) / t.trial
+            assert f"success over last {t.trial} {ok:.0%}" in said[0]
+        else:
+            assert said == [], said
+    assert any(merged.values())
+    assert r.logs[-1].startswith("done after 6 trials; checkpoint ")
