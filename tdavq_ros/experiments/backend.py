@@ -113,8 +113,8 @@ def ray_init(workers: int, address: str | None = None) -> bool:
     if not address:  # read when ray is imported: set it first (measured: a Ray imported without
         os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"  # it listened on 192.0.2.2 too)
         # Ray starts its workers at nice 15: on a busy machine they got a few % of a core (an
-        # ablation test went from 36 s to over 8 min beside two CPU-bound processes), while the
-        # local pool's workers run at the caller's priority. The same here, unless set.
+        # ablation test ran for over 8 min, 36 s when quiet, beside two CPU-bound processes).
+        # The local pool's workers run at the caller's priority; so do these, unless set.
         os.environ.setdefault("RAY_worker_niceness", "0")
     try:
         import ray
