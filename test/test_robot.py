@@ -219,11 +219,14 @@ def test_a_fuzzer_flooding_the_inputs_cannot_hurt_the_learner(tmp_path):
             assert spin_until(ex, fut.done, 60) and fut.result().success, fut.result()
     finally:
         pl.stop()
-    # every kind was seen and counted under its reason (best-effort QoS may drop a few)
-    expect = {"nan": ("nan", "inf"), "workspace": ("absurd",), "frame": ("frame",),
-              "stale": ("old",), "future": ("future",), "wrench": ("wrench",)}  # fmt: skip
-    for reason, kinds_ in expect.items():
-        assert 0 < got[reason] <= sum(sent[k] for k in kinds_), (reason, got, sent)
+    # every kind was seen and counted under its reason (best-effort QoS may drop a few); a bad
+    # value is in one message (the pose, or the wrench), a bad header in both, since each
+    # wrench carries its pose's header
+    expect = {"nan": (("nan", "inf"), 1), "workspace": (("absurd",), 1),
+              "frame": (("frame",), 2), "stale": (("old",), 2), "future": (("future",), 2),
+              "wrench": (("wrench",), 1)}  # fmt: skip
+    for reason, (kinds_, per_kind) in expect.items():
+        assert 0 < got[reason] <= per_kind * sum(sent[k] for k in kinds_), (reason, got, sent)
     assert got["order"] > 0  # "order" messages, and those of a driver clock gone backwards
     a = load(save)
     assert np.all(np.isfinite(a.q)) and np.all(np.isfinite(a.codewords))
