@@ -548,8 +548,7 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     for stem, want in (("learning", steps), ("success", success), ("cells", cells)):
         assert figs[stem][0] == "curves" and list(figs[stem][1]) == ["run"]
         np.testing.assert_array_equal(figs[stem][1]["run"][0], want, err_msg=stem)
-    titles = {k: args[2:4] for k, (name, args, _) in
-              plot_calls.items()}  # fmt: skip
+    titles = {k: args[2:4] for k, (_, args, _) in plot_calls.items()}
     assert titles == {
         "learning": ("Steps per trial", "steps (20-trial mean)"),
         "success": ("Success rate", "success over 100 trials"),
