@@ -5,7 +5,8 @@ of the working tree of its own (``.mutation/<area>/``, git-ignored), so areas
 can run one after another or side by side and a run never touches the checkout. mutmut's own
 per-function test selection keeps each mutant's run to the tests that call the mutated code.
 
-The score of an area is killed / (all - equivalent). Equivalent mutants (no test can tell them
+The score of an area is killed / (tested - equivalent): a run stopped early leaves mutants
+"not checked", counted apart. Equivalent mutants (no test can tell them
 from the original) are listed with the reason in ``bench/mutation_equivalent.txt``, one
 ``mutant-name  reason`` per line, for every area; mutant names follow the code, so they are
 re-reviewed after edits. ``--score-only`` prints the scores of the last runs without running.
@@ -29,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENT = ROOT / "bench" / "mutation_equivalent.txt"
 TARGET = 0.90
+MUTMUT = str(Path(sys.executable).parent / "mutmut")
 #: what an area's copy of the tree holds beside the mutated sources (tests read docs/ too)
 COPIED = ("config/", "test/", "tdavq_ros/", "sim_bridge/", "bench/", "docs/", "README.md")
 
@@ -152,9 +154,8 @@ def equivalent() -> dict[str, str]:
 
 
 def status(wd: Path) -> dict[str, str]:
-    mutmut = str(Path(sys.executable).parent / "mutmut")
     out = subprocess.run(
-        [mutmut, "results", "--all", "true"], cwd=wd, capture_output=True, text=True
+        [MUTMUT, "results", "--all", "true"], cwd=wd, capture_output=True, text=True
     ).stdout
     result = {}
     for line in out.splitlines():
@@ -211,14 +212,13 @@ def main(argv: list[str] | None = None) -> int:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     took: dict[str, float] = {}
     if not args.score_only:
-        mutmut = str(Path(sys.executable).parent / "mutmut")
         for name in names:
             wd = prepare(name)
             print(f"{name}: mutmut in .mutation/{name}/ (its log: mutmut.log there)", flush=True)
             t0 = time.monotonic()
             with open(wd / "mutmut.log", "w") as log:
                 subprocess.run(
-                    [mutmut, "run", "--max-children", str(args.jobs)],
+                    [MUTMUT, "run", "--max-children", str(args.jobs)],
                     cwd=wd,
                     env=env,
                     stdout=log,

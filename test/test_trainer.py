@@ -370,12 +370,23 @@ def test_a_new_budget_applies_between_trials_and_waits_for_a_running_one():
     assert tr.phase is Phase.DONE and a.trial == 2
 
 
-def test_a_run_stopped_between_save_points_keeps_its_last_trial_and_world_stream(tmp_path):
+@pytest.fixture(scope="module")
+def ten_in_one_go(tmp_path_factory):
+    """The reference for the two stop-and-resume tests below: open maze, seed 5, ten trials,
+    a save every five, never stopped. (q, metrics.csv text)."""
+    out = tmp_path_factory.mktemp("whole")
+    whole, _ = train(run_config.load("open_maze"), seed=5, trials=10, out=out, save_every=5)
+    return whole.q, (out / "metrics.csv").read_text()
+
+
+def test_a_run_stopped_between_save_points_keeps_its_last_trial_and_world_stream(
+    tmp_path, ten_in_one_go
+):
     """Seven trials with a save every five: the checkpoint at the end is trial 7 (written by
     the closing save, with the world's random stream), and resuming it for three more ends as
     ten trials in one go."""
     cfg = run_config.load("open_maze")
-    whole, _ = train(cfg, seed=5, trials=10, out=tmp_path / "whole", save_every=5)
+    whole_q, whole_log = ten_in_one_go
     part = tmp_path / "part"
     train(cfg, seed=5, trials=7, out=part, save_every=5)
     assert load(part / "checkpoint.npz").trial == 7
@@ -383,16 +394,18 @@ def test_a_run_stopped_between_save_points_keeps_its_last_trial_and_world_stream
     assert extra["seed"] == 5 and extra["world_rng"]["bit_generator"] == "PCG64"
     resumed, _ = train(cfg, seed=5, trials=3, out=part, save_every=5,
                        resume=part / "checkpoint.npz")  # fmt: skip
-    np.testing.assert_array_equal(resumed.q, whole.q)
-    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
+    np.testing.assert_array_equal(resumed.q, whole_q)
+    assert (part / "metrics.csv").read_text() == whole_log
 
 
-def test_ctrl_c_between_trials_saves_the_finished_trials_with_the_world_stream(tmp_path):
+def test_ctrl_c_between_trials_saves_the_finished_trials_with_the_world_stream(
+    tmp_path, ten_in_one_go
+):
     """A KeyboardInterrupt as the 8th trial's world reset begins (save every 5): the closing
     save writes trial 7 with the world's random stream and the log's row count, and resuming
     it ends as ten trials in one go."""
     cfg = run_config.load("open_maze")
-    whole, _ = train(cfg, seed=5, trials=10, out=tmp_path / "whole", save_every=5)
+    whole_q, whole_log = ten_in_one_go
     world, resets = cfg.make_world(), [0]
     reset = world.reset
 
@@ -412,5 +425,5 @@ def test_ctrl_c_between_trials_saves_the_finished_trials_with_the_world_stream(t
     assert extra["seed"] == 5 and extra["world_rng"]["bit_generator"] == "PCG64"
     resumed, _ = train(cfg, seed=5, trials=3, out=part, save_every=5,
                        resume=part / "checkpoint.npz")  # fmt: skip
-    np.testing.assert_array_equal(resumed.q, whole.q)
-    assert (part / "metrics.csv").read_text() == (tmp_path / "whole" / "metrics.csv").read_text()
+    np.testing.assert_array_equal(resumed.q, whole_q)
+    assert (part / "metrics.csv").read_text() == whole_log
