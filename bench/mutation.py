@@ -88,15 +88,23 @@ AREAS: dict[str, Area] = {
             "tdavq_ros/experiments/report.py",
             "tdavq_ros/experiments/sweep.py",
         ),
-        ("test/test_experiments.py", "test/test_backend.py"),
+        (
+            "test/test_report.py",
+            "test/test_experiments.py::test_the_reports_per_seed_statistics_are_the_median_and_range",
+        ),
     ),
     "bags": Area(
         ("tdavq_ros/bags/analysis.py", "tdavq_ros/bags/layouts.py"),
         ("test/test_bags.py",),
     ),
     "worlds": Area(
-        ("sim_bridge/maze.py", "sim_bridge/peg.py", "sim_bridge/raster.py"),
-        ("test/test_worlds.py",),
+        (
+            "sim_bridge/maze.py",
+            "sim_bridge/peg.py",
+            "sim_bridge/raster.py",
+            "sim_bridge/dynamics.py",
+        ),
+        ("test/test_worlds.py", "test/test_dynamics.py"),
     ),
 }
 
