@@ -39,6 +39,9 @@ COPIED = ("config/", "test/", "tdavq_ros/", "sim_bridge/", "bench/", "docs/", "R
 class Area:
     mutate: tuple[str, ...]  # globs of the files mutated (mutmut's only_mutate)
     tests: tuple[str, ...]  # pytest selection
+    #: functions (mutant-name prefixes) whose tests start real processes, with where they are
+    #: tested: their mutants are counted apart, not as killed or survived
+    outside: tuple[tuple[str, str], ...] = ()
 
 
 AREAS: dict[str, Area] = {
@@ -91,6 +94,10 @@ AREAS: dict[str, Area] = {
         (
             "test/test_report.py",
             "test/test_experiments.py::test_the_reports_per_seed_statistics_are_the_median_and_range",
+        ),
+        outside=(
+            ("tdavq_ros.experiments.backend.x__ray_", "test_backend.py, against a real local Ray"),
+            ("tdavq_ros.experiments.backend.x_ray_init_", "test_backend.py, a real local Ray"),
         ),
     ),
     "bags": Area(
@@ -188,6 +195,9 @@ def report(name: str, eq: dict[str, str], seconds: float | None) -> float:
         print(f"{name}: not run (python bench/mutation.py {name})")
         return float("nan")
     states = status(wd)
+    apart = [m for m in states if any(m.startswith(f) for f, _ in AREAS[name].outside)]
+    for m in apart:
+        del states[m]
     killed, considered, survivors = score(states, eq)
     counts = Counter(states.values())
     frac = killed / considered if considered else float("nan")
@@ -201,6 +211,9 @@ def report(name: str, eq: dict[str, str], seconds: float | None) -> float:
         + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
         + f"; {sum(m in eq for m in states)} equivalent)"
     )
+    for prefix, where in AREAS[name].outside:
+        n = sum(m.startswith(prefix) for m in apart)
+        print(f"  {n} mutants of {prefix.rstrip('_')} counted apart: tested in {where}")
     for m in survivors:
         print(f"  {states[m]}: {m}   (cd .mutation/{name} && mutmut show {m})")
     return frac

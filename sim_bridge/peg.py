@@ -111,7 +111,12 @@ class PegInHoleWorld(BulletWorld):
                 "depth": spaces.Box(0.0, p.hole_depth * L, (1,), np.float64),
             }
         )
-        self.dirs = [(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(8)]
+        # exact zeros on the axes: cos(3 pi / 2) = -1.8e-16 made a straight-down push at the
+        # left limit a clamped move, reported as a bump
+        self.dirs = [
+            tuple(0.0 if abs(v) < 1e-12 else v for v in (math.cos(a), math.sin(a)))
+            for a in (k * math.pi / 4 for k in range(8))
+        ]
         self._moves = [(c * p.step, s * p.step) for c, s in self.dirs]
         self._limits = (self.peg_w / 2, self.W - self.peg_w / 2, self.H - self.peg_l)
         self._inv_dt = 1.0 / p.dt

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import statistics
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -479,3 +480,303 @@ def test_the_backend_runs_costliest_first_and_reports_errors(capsys):
     assert "[4/4] r1: x is 1" in err
     assert execute(rs[:1], "local", 2, progress=False) == [{"x": 1}]
     assert "[1/1]" not in capsys.readouterr().err
+
+
+# -- word for word: what a reader of REPORT.md and SWEEP.md sees ---------------------------------
+
+
+def test_the_notes_word_for_word():
+    grid = [{"variant": "grid", "seed": 0, "successes": 2}]
+    peg = [{"variant": "tdavq", "trial_90pct": t} for t in (3000, 4001, 9000)]
+    summaries = {
+        "fig6": {"runs": [*_fig6([60, 130], [200, 120]), {"variant": "faithful", "seed": 0}]},
+        "grid-maze": {"runs": grid},
+        "peg": {"runs": peg},
+    }
+    assert report.notes(summaries) == [
+        "Cell counts: ours stay near 160 without merging (paper: 204) and 95 with it (paper: just "
+        "over 90), 41 % fewer where the paper has 56 % fewer. Codewords are appended only where "
+        "the reward varies inside a cell, and with our rewards (goal +1, bump −0.5, nothing else) "
+        "that is along walls, the barrier and the opening: the partition is coarse from the "
+        "start, so merging has less to remove; in 1 of 2 seeds it even ends with more cells. How "
+        "much it removes depends on ρ: see the merge frontier below. Both learn equally well, as "
+        "the paper says.",
+        "The paper-faithful reading (every ambiguity literal) never gets beyond one cell: with the "
+        "signed χ test no penalty ever splits, and with the `hold` bump rule the first bump "
+        "repeats until the step limit. Its numbers stay in the table.",
+        "The uniform grid does reach the goal line a few times in 10,000 trials (random-walk luck "
+        "while ε is near 1, as the issue predicted) but never learns to: no seed is solved. The "
+        "grid used the same Fig. 3 TD rule and parameters as TD-AVQ.",
+        "Peg-in-hole: ours reaches 90 % success earlier than the paper's ~8000 trials (median "
+        "trial 4001), helped by the 0.2-unit clearance and the 1-unit chamfer (the paper's "
+        "clearance is zero).",
+    ]
+    # equal cells in a seed is not "more"; merge runs without no-merge runs: no cell note
+    (cells,) = report.notes({"fig6": {"runs": _fig6([120, 60], [120, 200])}})
+    assert "even ends" not in cells
+    assert report.notes({"fig6": {"runs": _fig6([60], [])}}) == []
+    assert report.notes({"fig6": {"runs": _fig6([], [60])}}) == []
+
+
+def _fig5_runs():
+    """Two seeds of both fig5 variants with the Fig. 5b keys (rows and notes from fig5b)."""
+
+    def rec(variant, k, trials):
+        r = {"variant": variant, "seed": k, "trials": trials, "cells_before_extension": 20 + k,
+             "cells_after_extension": 25 + k, "greedy_reach": 0.9, "lattice_states": 120,
+             "extension_trials": 10}  # fmt: skip
+        for rp in ("", "learner_"):
+            r[f"{rp}failed_before"], r[f"{rp}failed_after"] = 3 + k, 1
+            r[f"control_{rp}failed_after"], r[f"{rp}new_codewords_in_failed"] = 2, 1
+        return r
+
+    return [rec("tdavq", k, 300) for k in range(2)] + [rec("early", k, 50) for k in range(2)]
+
+
+def test_the_open_maze_brings_the_fig5b_rows_and_notes_of_both_variants():
+    from tdavq_ros.experiments import fig5b
+
+    f5 = _fig5_runs()
+    s = {"fig5": {"runs": f5}}
+    by = {v: [r for r in f5 if r["variant"] == v] for v in ("tdavq", "early")}
+    assert report.rows(s)[3:] == fig5b.report_rows(by) and len(report.rows(s)) == 3 + 4
+    assert report.notes(s) == fig5b.report_notes(by) and len(report.notes(s)) == 2
+
+
+def test_the_report_file_word_for_word(tmp_path):
+    peg = [{"variant": "tdavq", "seed": 0, "success_last100": 1.0, "final_steps": 50.0,
+            "trial_90pct": 400, "cells": 20, "wall_s": 90.0}]  # fmt: skip
+    summaries = {"peg": {"title": "Peg-in-hole", "runs": peg, "wall_s": 120.0, "seeds": 1}}
+    (tmp_path / "peg").mkdir()
+    (tmp_path / "peg" / "fig11.png").write_text("x")
+    (tmp_path / "merging").mkdir()
+    (tmp_path / "merging" / "MERGING.md").write_text("# Merge study\n\n![f](frontier.png)\n")
+    text = report.write(tmp_path, summaries, 300.0, 1, False).read_text()
+    assert text == (
+        "# TD-AVQ reproduction report\n"
+        "\n"
+        "Seeds: 1. Wall time: 5.0 min (1.5 core-min summed over the runs). Ours: median "
+        "(min–max) over seeds.\n"
+        "\n"
+        "| claim | paper | ours | agrees? |\n"
+        "|---|---|---|---|\n"
+        "| Peg-in-hole: success over the last 100 trials (Fig. 12) | > 95 % | 100 % | yes |\n"
+        "| Peg-in-hole: steps to insertion at the end (Fig. 11) | < 100 | 50 | yes |\n"
+        "| Peg-in-hole: trial at which 100-trial success first reaches 90 % | about 8000 | 400 "
+        "|  |\n"
+        "| Peg-in-hole: cells | – | 20 |  |\n"
+        "\n"
+        "## Figures\n"
+        "\n"
+        "![peg: fig11](peg/fig11.png)\n"
+        "\n"
+        "## Where ours differs, and why\n"
+        "\n"
+        "- Peg-in-hole: ours reaches 90 % success earlier than the paper's ~8000 trials (median "
+        "trial 400), helped by the 0.2-unit clearance and the 1-unit chamfer (the paper's "
+        "clearance is zero).\n"
+        "\n"
+        "## Merge study\n"
+        "\n"
+        "![f](merging/frontier.png)\n"
+        "\n"
+        "## Per experiment\n"
+        "\n"
+        "- **Peg-in-hole** (peg): 1 runs, 2.0 min (1.5 core-min summed over the runs); per-seed "
+        "numbers in `peg/summary.json`.\n"
+    )
+    # an experiment with fewer seeds than asked says so; one without "seeds" has the asked ones
+    summaries["grid-peg"] = {"title": "G", "runs": [], "wall_s": 0.0}
+    text = report.write(tmp_path, summaries, 60.0, 3, True).read_text().splitlines()[2]
+    assert text.startswith("Seeds: 3 per experiment (peg: 1) (quick mode: fewer trials, numbers "
+                           "not comparable). Wall time: 1.0 min (")  # fmt: skip
+    assert report._solved([]) == "n/a"
+
+
+def test_the_sweep_file_word_for_word(tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(sweep.plots, "spread", lambda *a: drawn.append(a))
+    st = {"rho": 0.1}
+    results = [{"setting": st, "seed": s, "trials": 40, "solved": s == 0, "cells": 10 + s,
+                "success_last100": 0.9, "final_steps": 20.0, "max_cells": 15,
+                "greedy_stretch": 1.25 if s else math.nan, "cells_on_path": 7}
+               for s in range(2)]  # fmt: skip
+    path = sweep.write_sweep(tmp_path, "open_maze", [st], results, [], 2, 120.0)
+    assert path == tmp_path / "SWEEP.md"
+    assert path.read_text() == (
+        "# Sweep on open_maze\n"
+        "\n"
+        "2 seeds per setting, 40 trials each; wall time 2.0 min. Solved: success >= 90 % over a "
+        "seed's last 100 trials. Medians over seeds (min–max).\n"
+        "\n"
+        "| setting | solved | last-100 success | final steps | cells | peak cells | greedy path / "
+        "shortest | cells on the greedy path |\n"
+        "|---|---|---|---|---|---|---|---|\n"
+        "| rho=0.1 | 1/2 | 0.90 | 20 | 10 (10–11) | 15 | 1.25 | 7 |\n"
+        "\n"
+        "![sweep](sweep.png)\n"
+        "\n"
+    )
+    assert drawn == [({"rho=0.1": ([10, 11], [0.9, 0.9])}, tmp_path / "sweep.png",
+                      "open_maze: cells against success, one point per setting",
+                      "cells at the end", "success over the last 100 trials")]  # fmt: skip
+    # runs without the greedy numbers (a peg sweep): no greedy columns
+    del results[0]["greedy_stretch"], results[1]["greedy_stretch"], results[0]["cells_on_path"]
+    del results[1]["cells_on_path"]
+    row = sweep.write_sweep(tmp_path, "x", [st], results, [], 2, 0.0).read_text()
+    assert "| rho=0.1 | 1/2 | 0.90 | 20 | 10 (10–11) | 15 |\n" in row  # not a maze: no columns
+
+
+# -- a sweep and its runs, in this process (the backend replaced by a plain loop) --------------
+
+TINY = """
+tdavq_sim:
+  ros__parameters:
+    world: open_maze
+    unit: 0.5
+    size: [4.0, 3.0]
+    walls: [2.0, 0.0, 3.0, 1.0]
+    goal: [3.0, 2.0, 4.0, 3.0]
+    start: [0.0, 0.0, 1.0, 3.0]
+    step: 1.0
+    max_steps: 30
+tdavq_planner:
+  ros__parameters:
+    task: {kind: maze, unit: 0.5, step: 1.0, goal: [3.0, 2.0, 4.0, 3.0],
+           workspace: [0.0, 0.0, 4.0, 3.0]}
+    learner: {chi: 0.4, delta: 1.5, alpha: 0.3, gamma: 0.9, lam: 0.8, epsilon_start: 1.0,
+              epsilon_end: 0.1, epsilon_decay_trials: 20}
+    run: {trials: 20, max_steps: 30}
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    f = tmp_path / "tiny.yaml"
+    f.write_text(TINY)
+    return str(f)
+
+
+def test_a_run_trains_into_its_folder_and_its_summary_reads_it_back(tiny, tmp_path):
+    import csv
+
+    from tdavq_ros.core import load
+    from tdavq_ros.training.runner import greedy_rollout, learner_rollout
+
+    cfg = runs.run_config.load(tiny)
+    seen = {}
+
+    def after(cfg_, agent, world, d):
+        seen.update(agent=agent, world=world, d=d, starts=list(world.starts))
+        # the maze extras, recomputed here from the rollouts of every start
+        task, n = cfg_.make_task(), 4 * len(world.starts) + 200
+        g = [greedy_rollout(world, task, agent, n, options={"start": s}) for s in world.starts]
+        lr = [learner_rollout(world, task, agent, n, options={"start": s})[0] for s in world.starts]
+        seen.update(greedy=g, learner=lr)
+        return {"extra": 1}
+
+    d = tmp_path / "run"
+    s = runs.train_run(cfg, 3, d, after)
+    rows = list(csv.DictReader(open(d / "metrics.csv")))
+    assert len(rows) == 20 == s["trials"] and s["extra"] == 1 and seen["d"] == d
+    assert s["cells"] == load(d / "checkpoint.npz").n_cells
+    assert s["successes"] == sum(int(r["success"]) for r in rows)
+    assert s["wall_s"] > 0.0 and seen["world"]._cid == -1  # the world is closed afterwards
+    reached = [ok for ok, _, _ in seen["greedy"]]
+    assert s["greedy_reach"] == pytest.approx(sum(reached) / len(reached))
+    assert s["learner_reach"] == pytest.approx(sum(seen["learner"]) / len(seen["learner"]))
+    w = seen["world"]
+    stretch = [
+        n / max(w.shortest_path(st), 1)
+        for st, (ok, n, _) in zip(seen["starts"], seen["greedy"])
+        if ok
+    ]
+    if stretch:
+        import statistics
+
+        assert s["greedy_stretch"] == pytest.approx(statistics.median(stretch))
+    else:
+        assert math.isnan(s["greedy_stretch"]) and math.isnan(s["cells_on_path"])
+    # every free lattice point of the 4 x 3 maze: 12 centres, 2 of them in the wall... (2.5, 0.5)
+    assert s["lattice_states"] == 11
+    assert "greedy_reach" not in runs.train_run(
+        runs.run_config.load("peg_in_hole").replace(trials=1, max_steps=3), 0, tmp_path / "peg"
+    )  # fmt: skip  (the maze extras: mazes only)
+
+
+def test_a_sweep_runs_every_setting_and_seed_and_resumes(tiny, tmp_path, monkeypatch):
+    calls = []
+
+    def in_process(rs, backend, jobs, address, label, describe):
+        calls.append(([r.key for r in rs], backend, jobs, address, label))
+        out = [r.fn(*r.args) for r in rs]
+        assert describe is runs.describe
+        return out
+
+    monkeypatch.setattr(sweep, "execute", in_process)
+    monkeypatch.setattr(sweep.plots, "spread", lambda *a: None)
+    out = tmp_path / "sw"
+    axes = {"rho": [0.05, 0.3], "bump_penalty": [-1.0]}
+    path = sweep.run_sweep(tiny, axes, 2, out, trials=6, jobs=3, backend="ray", address="a:1")
+    assert path == out / "SWEEP.md"
+    keys = [f"rho={r:g},bump_penalty=-1 seed {s}" for r in (0.05, 0.3) for s in range(2)]
+    assert calls == [(keys, "ray", 3, "a:1", "sweep")]
+    for rho in ("0.05", "0.3"):
+        for s in range(2):
+            d = out / f"rho={rho},bump_penalty=-1" / f"seed{s}"
+            saved = json.loads((d / "summary.json").read_text())
+            assert saved["seed"] == s and saved["trials"] == 6
+            assert saved["setting"] == {"rho": float(rho), "bump_penalty": -1.0}
+            assert saved["label"] == f"rho={rho},bump_penalty=-1"
+            assert (d / "metrics.csv").exists() and (d / "checkpoint.npz").exists()
+    done = json.loads((out / "sweep.json").read_text())
+    assert len(done) == 4 and not any(r.get("resumed") for r in done)
+    table = path.read_text()
+    assert "| rho=0.05,bump_penalty=-1 | " in table and "| rho=0.3,bump_penalty=-1 | " in table
+    written = {f: f.stat().st_mtime_ns for f in out.glob("*/seed*/*")}
+    sweep.run_sweep(tiny, axes, 2, out, trials=6, resume=True)
+    assert all(r["resumed"] for r in json.loads((out / "sweep.json").read_text()))
+    assert {f: f.stat().st_mtime_ns for f in out.glob("*/seed*/*")} == written
+    # a different budget is not the same run: trained again
+    sweep.run_sweep(tiny, {"rho": [0.05]}, 1, out / "b", trials=5, resume=True)
+    sweep.run_sweep(tiny, {"rho": [0.05]}, 1, out / "b", trials=4, resume=True)
+    assert json.loads((out / "b" / "sweep.json").read_text())[0]["trials"] == 4
+    assert "resumed" not in json.loads((out / "b" / "sweep.json").read_text())[0]
+    # no axes: one run of the task file's settings, in "defaults"; quick: 30 trials
+    calls.clear()
+    sweep.run_sweep(tiny, {}, 1, out / "q", quick=True)
+    assert calls[0][0] == ["defaults seed 0"]
+    assert (
+        json.loads((out / "q" / "defaults" / "seed0" / "summary.json").read_text())["trials"] == 30
+    )
+
+
+def test_a_bad_sweep_stops_before_any_run(tiny, tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "execute", lambda *a, **k: pytest.fail("a run started"))
+    with pytest.raises(FileNotFoundError):
+        sweep.run_sweep(tmp_path / "none.yaml", {}, 1, tmp_path / "o")
+    with pytest.raises(ValueError) as e:
+        sweep.run_sweep(tiny, {"rho": [0.1], "merge_every": [-5]}, 1, tmp_path / "o")
+    assert str(e.value).startswith("--set merge_every: ") and "-5" in str(e.value)
+    with pytest.raises(ValueError) as e:
+        sweep.run_sweep(tiny, {"trials": [5]}, 1, tmp_path / "o")
+    assert str(e.value).startswith("cannot sweep 'trials': the settings are ")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_partition_plot_gets_paths_from_starts_of_the_region(tiny, monkeypatch):
+    from tdavq_ros.training.runner import train
+
+    got = {}
+    monkeypatch.setattr(runs.plots, "partition", lambda *a, **k: got.update(args=a, kw=k))
+    cfg = runs.run_config.load(tiny)
+    world = cfg.make_world()
+    agent, _ = train(cfg, seed=0, world=world, trials=5)
+    runs.plot_partition(cfg, agent, world, Path("p.png"), "t", n_paths=4, marks=[(1, 2)])
+    a_agent, a_world, a_path, title, dirs, unit, paths = got["args"]
+    assert (a_agent, a_world, a_path, title, unit) == (agent, world, Path("p.png"), "t", 0.5)
+    assert dirs == cfg.make_task().directions and got["kw"] == {"marks": [(1, 2)]}
+    assert len(paths) == 4
+    starts = {(x * 0.5, y * 0.5) for x, y in world.starts}
+    assert all(p[0] in starts for p in paths)  # each from a start of the region (metres)
+    world.close()

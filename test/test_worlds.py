@@ -19,14 +19,14 @@ def world(name, **kw):
     return make_world(WorldParams.from_dict({**p.to_dict(), **kw}))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def open_maze():
     w = world("open_maze")
     yield w
     w.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def critical():
     w = world("critical_maze")
     yield w

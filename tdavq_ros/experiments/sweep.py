@@ -50,8 +50,7 @@ def parse_sets(items: list[str]) -> dict[str, list[Any]]:
         if not sep or not text or name not in SWEEPABLE:
             known = ", ".join(sorted(SWEEPABLE))
             raise ValueError(f"bad --set {item!r}: expected name=v1,v2 with a name in {known}")
-        _, f, spec = SWEEPABLE[name]
-        k = schema.kind(f)
+        k = schema.kind(SWEEPABLE[name][1])
         vals = []
         for v in text.split(","):
             if k in ("int", "float"):
@@ -59,12 +58,20 @@ def parse_sets(items: list[str]) -> dict[str, list[Any]]:
                     v = int(v) if k == "int" else float(v)
                 except ValueError:
                     raise ValueError(f"--set {name}: {v!r} is not a number") from None
-            try:
-                vals.append(schema.coerce(name, k, spec, v))
-            except ValueError as e:
-                raise ValueError(f"--set {name}: {e}") from None
+            vals.append(checked(name, v))
         axes[name] = vals
     return axes
+
+
+def checked(name: str, v: Any) -> Any:
+    """One value of a swept setting, checked against its declaration (type, range, choices)."""
+    if name not in SWEEPABLE:
+        raise ValueError(f"cannot sweep {name!r}: the settings are {', '.join(sorted(SWEEPABLE))}")
+    _, f, spec = SWEEPABLE[name]
+    try:
+        return schema.coerce(name, schema.kind(f), spec, v)
+    except ValueError as e:
+        raise ValueError(f"--set {name}: {e}") from None
 
 
 def label(setting: dict[str, Any]) -> str:
@@ -120,9 +127,10 @@ def run_sweep(
     run_config.resolve(task)  # a bad task name stops here, with the known ones
     if quick:
         trials = trials or 30
+    axes = {name: [checked(name, v) for v in vals] for name, vals in axes.items()}
     settings = [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())] or [{}]
     for st in settings:
-        sweep_config(task, st, trials)  # a bad value stops before any run starts
+        sweep_config(task, st, trials)  # a bad combination stops before any run starts
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = [
