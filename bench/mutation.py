@@ -111,7 +111,7 @@ AREAS: dict[str, Area] = {
             "sim_bridge/raster.py",
             "sim_bridge/dynamics.py",
         ),
-        ("test/test_worlds.py", "test/test_dynamics.py"),
+        ("test/test_worlds.py", "test/test_world_geometry.py", "test/test_dynamics.py"),
     ),
 }
 

@@ -780,3 +780,18 @@ def test_a_partition_plot_gets_paths_from_starts_of_the_region(tiny, monkeypatch
     starts = {(x * 0.5, y * 0.5) for x, y in world.starts}
     assert all(p[0] in starts for p in paths)  # each from a start of the region (metres)
     world.close()
+
+
+def _parent() -> dict:
+    import os
+
+    return {"ppid": os.getppid()}
+
+
+def test_the_local_pools_workers_fork_from_a_clean_server_not_from_the_caller():
+    """forkserver: a worker's parent is the fork server, not this process (which may hold a
+    Ray driver's or a writer's threads, half-copied by a plain fork)."""
+    import os
+
+    (done,) = execute([Run("p", _parent)], "local", 1, progress=False)
+    assert done["ppid"] != os.getpid()
