@@ -49,7 +49,7 @@ class MazeWorld(BulletWorld):
                 f"start = {list(p.start)}: no free position (every lattice point of the region "
                 f"is inside or within robot_radius = {p.robot_radius} of a wall)"
             )
-        if not self._inside(self.goal, margin=0.0):
+        if not self._inside(self.goal):
             raise ValueError(f"goal = {list(p.goal)} lies outside the maze size {list(p.size)}")
         self.action_space = spaces.Discrete(4)
         self._n_actions = 4
@@ -65,7 +65,6 @@ class MazeWorld(BulletWorld):
         self._x, self._y = self.starts[0]
         self._moves = [(dx * p.step, dy * p.step) for dx, dy in COMPASS]
         self._ranges = np.full(p.n_beams, p.beam_range)
-        self._last_bump = False
 
     # -- geometry ------------------------------------------------------------------------------
     def _layout(self) -> list[Rect]:
@@ -95,21 +94,17 @@ class MazeWorld(BulletWorld):
                 walls.append((o1, y0, W, y1))
         return walls
 
-    def _inside(self, r: Rect, margin: float) -> bool:
-        return (
-            r[0] >= -margin
-            and r[1] >= -margin
-            and r[2] <= self.width + margin
-            and r[3] <= self.height + margin
-        )
+    def _inside(self, r: Rect) -> bool:
+        return r[0] >= 0.0 and r[1] >= 0.0 and r[2] <= self.width and r[3] <= self.height
 
     def is_free(self, x: float, y: float) -> bool:
-        """True when a robot centred at (x, y) units overlaps no wall (exact, rectangles)."""
+        """True when a robot centred at (x, y) units overlaps no wall (exact, rectangles): its
+        distance to every wall exceeds its radius (inside a wall the distance is 0)."""
         r = self.params.robot_radius
         for x0, y0, x1, y1 in self.walls:
             dx = max(x0 - x, 0.0, x - x1)
             dy = max(y0 - y, 0.0, y - y1)
-            if dx * dx + dy * dy <= r * r or (x0 < x < x1 and y0 < y < y1):
+            if dx * dx + dy * dy <= r * r:
                 return False
         return True
 
@@ -221,7 +216,7 @@ class MazeWorld(BulletWorld):
         options = options or {}
         if "start" in options:
             x, y = (float(v) for v in options["start"])
-            if not self.is_free(x, y) or not self._inside((x, y, x, y), 0.0):
+            if not self.is_free(x, y) or not self._inside((x, y, x, y)):
                 raise ValueError(f"start = {[x, y]} is not a free position of the maze")
             self._x, self._y = x, y
         else:
@@ -234,7 +229,6 @@ class MazeWorld(BulletWorld):
                     )
             self._x, self._y = cands[int(self.np_random.integers(len(cands)))]
         self.steps = 0
-        self._last_bump = False
         self._ranges = self._scan()
         return self._obs(), self._info(False)
 
@@ -246,7 +240,6 @@ class MazeWorld(BulletWorld):
         if not bump:
             self._x, self._y = x + dx, y + dy
         self.steps += 1
-        self._last_bump = bump
         self._ranges = self._scan()
         truncated = self.steps >= self.params.max_steps
         return self._obs(), 0.0, False, truncated, self._info(bump)

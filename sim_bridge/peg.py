@@ -159,7 +159,8 @@ class PegInHoleWorld(BulletWorld):
 
     def occupancy(self, res: float = 0.5) -> tuple[np.ndarray, float, float, float]:
         """The surface, the hole (with its chamfers) and its bottom as an occupancy grid in the
-        peg's plane: (occupied[row, col] with rows along y, x0, y0, res), world units."""
+        peg's plane: (occupied[row, col] with rows along y, x0, y0, res), world units. A cell
+        is occupied when its centre lies in the solid, its boundary included (as the maze's)."""
         p = self.params
         d, c = p.hole_depth, p.hole_chamfer
         hl, hr = self.hole
@@ -170,7 +171,7 @@ class PegInHoleWorld(BulletWorld):
         below = (gy >= -d) & (gy <= 0.0)
         widen = np.clip(gy + c, 0.0, None)  # the chamfer opens the mouth by 1 per unit of height
         occ = below & ((gx <= hl - widen) | (gx >= hr + widen))
-        occ |= (gy >= -d - 1.0) & (gy < -d) & (gx >= hl) & (gx <= hr)
+        occ |= (gy >= -d - 1.0) & (gy <= -d) & (gx >= hl) & (gx <= hr)
         return occ, x0, y0, res
 
     @property
@@ -251,6 +252,12 @@ class PegInHoleWorld(BulletWorld):
         else:
             x0, y0, x1, y1 = self.params.peg_start
             tx, ty = float(self.np_random.uniform(x0, x1)), float(self.np_random.uniform(y0, y1))
+        # PyBullet keeps a teleported body's contact manifolds: a trial that ended touching the
+        # hole's wall pushed the next trial's peg sideways with that old contact's force (seen:
+        # 2 units in 2 straight-down steps). Away from everything, a collision pass drops them.
+        far = [tx, self.H + 1000.0, 0.0]
+        pb.resetBasePositionAndOrientation(self.peg, far, [0, 0, 0, 1], physicsClientId=self._cid)
+        pb.performCollisionDetection(physicsClientId=self._cid)
         pb.resetBasePositionAndOrientation(
             self.peg, [tx, ty, 0.0], [0, 0, 0, 1], physicsClientId=self._cid
         )

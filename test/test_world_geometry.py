@@ -9,6 +9,7 @@ import math
 from collections import deque
 
 import numpy as np
+import pybullet as pb
 import pytest
 
 from sim_bridge import raster
@@ -240,9 +241,9 @@ def test_a_step_moves_by_the_step_or_bumps_and_counts(room):
     obs, *_, info = room.step(1)  # E: over the wall's top (y = 2.5 > 2 + r)
     assert info["position"] == (2.5, 2.5) and not info["bump"] and info["steps"] == 2
     obs, *_, info = room.step(2)  # S into the wall: stays, bumps
-    assert info["position"] == (2.5, 2.5) and info["bump"] and room._last_bump
+    assert info["position"] == (2.5, 2.5) and info["bump"]
     obs, *_, info = room.step(3)  # W
-    assert info["position"] == (1.5, 2.5) and not room._last_bump
+    assert info["position"] == (1.5, 2.5) and not info["bump"]
     w = MazeWorld(**{**ROOM, "step": 0.5, "max_steps": 2})
     w.reset(options={"start": (0.5, 0.5)})
     assert w.step(1)[4]["position"] == (1.0, 0.5)  # E by half a unit
@@ -556,3 +557,345 @@ def test_the_peg_picture_shows_the_surface_the_hole_the_peg_and_the_force(peg):
     peg.reset(options={"start": (10.0, 10.0)})
     img = peg.render()  # in free space: no force drawn
     assert not (img == raster.FORCE).all(axis=2).any()
+
+
+# -- the edges the mutation run found untested --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(goal=[1.0, 2.0, 3.0]), "goal must hold groups of 4 numbers (x0, y0, x1, y1), got 3"),
+        (dict(start=[1.0, 2.0]), "start must hold groups of 4 numbers (x0, y0, x1, y1), got 2"),
+        (dict(opening=[0.5, 10.5]),
+         "opening = [0.5, 10.5] is 10.0 wide: not narrower than the barrier (maze width 10.0)"),
+        (dict(goal=[-0.5, 9.0, 1.0, 10.0]),
+         "goal = [-0.5, 9.0, 1.0, 10.0] lies outside the maze size [10.0, 10.0]"),
+        (dict(goal=[0.0, 9.0, 1.0, 10.5]),
+         "goal = [0.0, 9.0, 1.0, 10.5] lies outside the maze size [10.0, 10.0]"),
+    ],
+)  # fmt: skip
+def test_a_malformed_maze_names_the_setting(kw, message):
+    with pytest.raises(ValueError) as e:
+        MazeWorld(WorldParams.from_dict({**CRITICAL, **kw}))
+    assert str(e.value) == message
+
+
+def test_a_barrier_low_down_or_an_opening_near_the_edge_keeps_both_pieces():
+    kw = {"barrier_y": 0.5, "opening": [0.5, 1.5], "start": [0.0, 2.0, 10.0, 3.0]}
+    w = MazeWorld(WorldParams.from_dict({**CRITICAL, **kw}))
+    assert w.walls[4:] == [(0.0, 0.5, 0.5, 1.5), (1.5, 0.5, 10.0, 1.5)]
+    w.close()
+    with pytest.raises(ValueError) as e:
+        MazeWorld(**{**ROOM, "start": [2.2, 0.2, 2.8, 1.8]})
+    assert str(e.value).startswith("start = [2.2, 0.2, 2.8, 1.8]: no free position")
+
+
+def test_half_unit_moves_lattices_and_paths():
+    w = MazeWorld(**{**ROOM, "step": 0.5})
+    assert len(w.starts) == sum(clear(w.walls, 0.25, 0.25 * (2 * i + 1), 0.25 * (2 * j + 1))
+                                for i in range(12) for j in range(8))  # fmt: skip
+    w.reset(options={"start": (0.75, 0.75)})
+    assert w.step(0)[4]["position"] == (0.75, 1.25)  # N by half a unit
+    # the lattice of a region larger than the maze is the maze's own (not beyond its walls)
+    assert w._lattice_in((0.0, 0.0, 50.0, 50.0)) == w.starts
+    # breadth-first over half-unit moves from a corner to the goal's corner (5.25, 3.25):
+    # 9 right and 5 up at least, around the wall's top
+    assert w.shortest_path((0.75, 0.75)) == bfs_step(w, (0.75, 0.75), 0.5)
+    w.close()
+
+
+def bfs_step(w: MazeWorld, start, s: float) -> int:
+    seen, q = {start}, deque([(start, 0)])
+    while q:
+        (x, y), d = q.popleft()
+        if w.in_goal(x, y):
+            return d
+        for dx, dy in COMPASS:
+            nxt = (round(x + dx * s, 6), round(y + dy * s, 6))
+            if nxt not in seen and not w.blocked(x, y, dx * s, dy * s):
+                seen.add(nxt)
+                q.append((nxt, d + 1))
+    return -1
+
+
+def test_an_occupancy_cell_centred_on_a_wall_edge_is_occupied():
+    w = MazeWorld(**{**ROOM, "walls": [1.25, 0.25, 2.25, 1.25]})  # edges on cell centres
+    occ, x0, y0, res = w.occupancy()  # the default resolution: half a unit
+    assert res == 0.5 and occ.shape == (12, 16)
+    col = lambda x: round((x - x0) / res - 0.5)  # noqa: E731
+    row = lambda y: round((y - y0) / res - 0.5)  # noqa: E731
+    for x in (1.25, 1.75, 2.25):
+        for y in (0.25, 0.75, 1.25):
+            assert occ[row(y), col(x)], (x, y)
+    assert not occ[row(1.75), col(1.75)] and not occ[row(0.75), col(2.75)]
+    w.close()
+
+
+@pytest.mark.parametrize("post, ray", [((2.4, 0.9, 2.6, 1.1), "centre"),
+                                       ((1.8, 0.9, 1.9, 1.1), "centre, close ahead"),
+                                       ((2.4, 1.15, 2.6, 1.3), "left side"),
+                                       ((2.4, 0.7, 2.6, 0.85), "right side")])  # fmt: skip
+def test_each_of_the_three_rays_alone_finds_a_thin_post(post, ray):
+    """A post narrower than the robot, in the way of one ray only (moving east from y = 1)."""
+    w = MazeWorld(**{**ROOM, "walls": list(post)})
+    assert three_rays(w.walls, 0.25, 1.5, 1.0, 1.0, 0.0)  # the post is in the way
+    assert w.blocked(1.5, 1.0, 1.0, 0.0), ray
+    w.close()
+
+
+def test_each_world_casts_in_its_own_physics_client():
+    empty = MazeWorld(**{**ROOM, "walls": []})
+    walled = MazeWorld(**ROOM)
+    assert walled.blocked(1.5, 1.0, 1.0, 0.0) and not empty.blocked(1.5, 1.0, 1.0, 0.0)
+    walled.reset(options={"start": (1.5, 1.0)})
+    assert walled.observation()["ranges"][0] / walled.unit == pytest.approx(0.5, abs=1e-5)
+    empty.close()
+    walled.close()
+
+
+def test_one_beam_and_an_observation_after_a_glide(room):
+    w = MazeWorld(**{**ROOM, "n_beams": 1})
+    obs, _ = w.reset(options={"start": (1.0, 1.0)})
+    assert obs["ranges"] / w.unit == pytest.approx([1.0], abs=1e-5)  # east to the wall at x = 2
+    w.close()
+    room.reset(options={"start": (0.5, 1.0)})
+    before = room.observation()["ranges"].copy()
+    room.glide(1.0, 0.0)
+    assert (room.observation(scan=False)["ranges"] == before).all()  # the last ring
+    after = room.observation()["ranges"]  # cast again by default
+    assert after[0] / room.unit == pytest.approx(2.0 - 1.5, abs=1e-5)
+
+
+def test_a_glide_shorter_than_a_substep_is_one_substep(room):
+    # 0.007 from touching the wall's face (x = 2 - r): a 0.01 glide is one substep, not taken
+    room.reset(options={"start": (0.5, 1.0)})
+    room._x = 2.0 - 0.25 - 0.007
+    assert room.glide(0.01, 0.0) is True and room.pos[0] == 2.0 - 0.25 - 0.007
+
+
+def test_canvas_edges_and_scale():
+    cv = raster.Canvas(0.0, 0.0, 10.0, 5.0, 2.0)
+    cv.rect(0.0, 4.0, 1.0, 5.0, raster.WALL)  # the top-left corner: column 0, row 0
+    assert (cv.img[0:2, 0:2] == raster.WALL).all() and (cv.img == raster.WALL).all(
+        axis=2
+    ).sum() == 4
+    cv.polygon([(0.0, 5.0), (2.0, 5.0), (0.0, 3.0)], raster.PEG)  # in the corner too
+    assert (cv.img[0, 0] == raster.PEG).all()
+    cv = raster.Canvas(0.0, 0.0, 10.0, 10.0, 2.0)
+    cv.disk(5.0, 5.0, 2.0, raster.ROBOT)  # 2 units at 2 px per unit: 4 px
+    got = (cv.img == raster.ROBOT).all(axis=2)
+    want = np.array([[(c + 0.5 - 10) ** 2 + (r + 0.5 - 10) ** 2 <= 16 for c in range(20)]
+                     for r in range(20)])  # fmt: skip
+    assert (got == want).all()
+    cv.disk(0.0, 10.0, 1.0, raster.GOAL)  # at the corner: a quarter disc from pixel (0, 0)
+    assert (cv.img[0, 0] == raster.GOAL).all()
+
+
+def surface_y(x: float, hl: float, hr: float, d: float = 8.0, c: float = 1.0) -> float:
+    """The height of the first solid thing below (x, +5): the surface, a chamfer, the hole's
+    bottom (its bottom block spans the hole's width), from the peg world's documented shape."""
+    if hl < x < hr:
+        return -d
+    if hl - c < x <= hl:
+        return -(x - (hl - c))  # the left chamfer falls 1 per unit towards the hole
+    if hr <= x < hr + c:
+        return -((hr + c) - x)
+    return 0.0
+
+
+MARGIN = 2e-3  # the convex hulls' collision margin: a ray meets a surface 0.001 before it
+
+
+def test_the_surface_hole_and_chamfers_are_where_their_numbers_put_them(peg):
+    hl, hr = peg.hole
+    xs = [0.5, 10.0, 28.95, 29.4, 29.85, 30.5, 32.0, 33.5, 34.15, 34.6, 35.05, 50.0, 63.5]
+    froms = [[x, 5.0, 0.0] for x in xs]
+    tos = [[x, -12.0, 0.0] for x in xs]
+    hits = pb.rayTestBatch(froms, tos, physicsClientId=peg._cid)
+    bodies = set(peg.blocks)
+    for x, h in zip(xs, hits):
+        assert h[0] in bodies, x
+        assert h[3][1] == pytest.approx(surface_y(x, hl, hr), abs=MARGIN), x
+    # from below, up: the blocks' undersides are at -d everywhere beside the hole, -d - 1 under it
+    ups = pb.rayTestBatch([[x, -12.0, 0.0] for x in xs], [[x, 5.0, 0.0] for x in xs],
+                          physicsClientId=peg._cid)  # fmt: skip
+    for x, h in zip(xs, ups):
+        assert h[3][1] == pytest.approx(-9.0 if hl < x < hr else -8.0, abs=MARGIN), x
+    # across the hole at half depth: its walls at hl and hr, and the workspace's ends at 0 and W
+    side = pb.rayTestBatch([[32.0, -4.0, 0.0]] * 2 + [[-2.0, -4.0, 0.0], [66.0, -4.0, 0.0]],
+                           [[20.0, -4.0, 0.0], [44.0, -4.0, 0.0], [5.0, -4.0, 0.0],
+                            [60.0, -4.0, 0.0]], physicsClientId=peg._cid)  # fmt: skip
+    assert [h[3][0] for h in side] == pytest.approx([hl, hr, 0.0, 64.0], abs=MARGIN)
+
+
+def test_in_the_hole_the_peg_stops_at_its_walls_upright(peg):
+    peg.reset(options={"start": (32.0, 0.5)})
+    for a in [6] * 6 + [4] * 5:  # down into the hole, then left against its wall
+        peg.step(a)
+    assert peg.tip[0] == pytest.approx(peg.hole[0] + 2.0, abs=0.01)  # the peg's half width
+    for _ in range(8):
+        peg.step(0)
+    assert peg.tip[0] == pytest.approx(peg.hole[1] - 2.0, abs=0.01)
+    _, orientation = pb.getBasePositionAndOrientation(peg.peg, physicsClientId=peg._cid)
+    assert orientation == pytest.approx((0.0, 0.0, 0.0, 1.0), abs=1e-9)  # held upright
+
+
+FRICTION = ("known defect: PyBullet multiplies the two bodies' friction coefficients, so the "
+            "effective one is friction squared (docs/algorithm.md)")  # fmt: skip
+
+
+@pytest.mark.xfail(strict=True, reason=FRICTION)
+def test_sliding_friction_is_the_configured_coefficient():
+    w = PegInHoleWorld(**PEG, friction=0.3)
+    w.reset(options={"start": (10.0, 0.5)})
+    for a in (6, 6, 7, 7):
+        obs, *_ = w.step(a)
+    fx, fy, _ = obs["wrench"]
+    w.close()
+    assert -fx == pytest.approx(0.3 * fy, rel=0.02)  # Coulomb: sliding, |Ft| = mu N
+
+
+def test_more_friction_holds_back_more():
+    out = []
+    for mu in (0.1, 0.3):
+        w = PegInHoleWorld(**PEG, friction=mu)
+        w.reset(options={"start": (10.0, 0.5)})
+        for a in (6, 6, 7, 7):
+            obs, *_ = w.step(a)
+        out.append(-obs["wrench"][0] / obs["wrench"][1])
+        w.close()
+    assert 0.0 < out[0] < out[1]
+
+
+def test_a_fresh_peg_world_and_its_checks():
+    w = PegInHoleWorld(**PEG, step=0.5, hole_x=20.0)
+    # before any reset the peg waits above the hole, touching nothing
+    obs = w.observation()
+    assert w.tip.tolist() == [20.0, 10.0] and obs["wrench"].tolist() == [0.0, 0.0, 0.0]
+    assert not w.touching and obs["depth"].tolist() == [0.0]
+    pos, _ = pb.getBasePositionAndOrientation(w.peg, physicsClientId=w._cid)
+    assert pos == pytest.approx((20.0, 10.0, 0.0))
+    assert len(w.dirs) == 8 and w._moves[2] == pytest.approx((0.0, 0.5))  # half-unit moves
+    assert w._moves[0] == pytest.approx((0.5, 0.0))
+    L = w.unit
+    assert w.observation_space["depth"].shape == (1,)
+    assert w.observation_space["wrench"].high.tolist() == pytest.approx(
+        [2000.0, 2000.0, 2000.0 * 8 * L]
+    )
+    w.reset(options={"start": (10.0, 10.0)})
+    assert w.step(6)[4]["position"] == pytest.approx((10.0, 9.5), abs=1e-9)
+    with pytest.raises(ValueError) as e:
+        w.step(8)
+    assert str(e.value) == "action 8 out of range [0, 8)"
+    assert PegInHoleWorld(render_mode="rgb_array").render_mode == "rgb_array"
+    w.close()
+
+
+def test_the_peg_picture_draws_the_solid_where_the_geometry_is(peg):
+    """Every pixel well inside or outside the solid (the surface, chamfers, hole bottom, from
+    ``surface_y``) has the wall's colour exactly when it is solid; the peg away from it."""
+    peg.reset(options={"start": (50.0, 15.0)})  # far from the hole: not in the way
+    img = peg.render()
+    box, ppu = (-1.0, -10.0, 65.0, 31.0), 8
+    hl, hr = peg.hole
+    rng = np.random.default_rng(0)
+    for x, y in rng.uniform((0.1, -10.0), (63.9, 2.0), size=(1500, 2)):
+        top = surface_y(x, hl, hr)
+        bottom = -9.0 if hl < x < hr else -8.0
+        if min(abs(y - top), abs(y - bottom), abs(x - hl), abs(x - hr)) < 0.3:
+            continue  # within two pixels of an edge
+        solid = bottom < y < top
+        assert (colour(img, box, ppu, x, y) == raster.WALL) == solid, (x, y)
+    # the peg: 4 wide, 8 long, its tip at (50, 15); the tip's disc has radius 0.4
+    for x, y, inside in [(48.2, 20.0, True), (51.8, 20.0, True), (47.7, 20.0, False),
+                         (52.3, 20.0, False), (50.0, 22.8, True), (50.0, 23.3, False),
+                         (49.0, 15.3, True), (50.0, 14.6, False)]:  # fmt: skip
+        assert (colour(img, box, ppu, x, y) == raster.PEG) == inside, (x, y)
+    assert colour(img, box, ppu, 50.0, 15.2) == raster.ROBOT
+    assert colour(img, box, ppu, 50.0 - 0.8, 15.1) != raster.ROBOT  # beyond the disc
+
+
+def test_the_force_arrow_leans_with_the_force():
+    peg = PegInHoleWorld(**PEG, friction=0.6)  # friction enough to see the lean
+    peg.reset(options={"start": (10.0, 0.5)})
+    for a in (6, 6, 7, 7):  # sliding right: friction pushes the peg left, the surface up
+        peg.step(a)
+    fx, fy, _ = peg.wrench
+    img = peg.render()
+    box, ppu = (-1.0, -10.0, 65.0, 31.0), 8
+    x, y = peg.tip
+    f = math.hypot(fx, fy)
+    k = 3.0 * math.log1p(f) / f
+    ex, ey = x + fx * k, y + fy * k  # the arrow's end, as documented: log-scaled length
+    assert ex < x - 0.3  # it leans left
+    assert colour(img, box, ppu, x + 0.95 * (ex - x), y + 0.95 * (ey - y)) == raster.FORCE
+    assert colour(img, box, ppu, x + 1.3 * (ex - x), y + 1.3 * (ey - y)) != raster.FORCE
+    peg.close()
+
+
+def test_a_new_trial_carries_no_contact_from_the_last(peg):
+    """A trial that ends pressed against the hole's wall: the next one, placed on the open
+    surface, is pushed by nothing but its own moves (PyBullet keeps a teleported body's contact
+    manifolds unless they are dropped)."""
+    peg.reset(options={"start": (32.0, 0.5)})
+    for a in [6] * 12 + [4] * 3:  # down into the hole, then pressed against its left wall
+        peg.step(a)
+    assert peg.touching
+    obs, info = peg.reset(options={"start": (10.0, 0.5)})
+    assert obs["wrench"].tolist() == [0.0, 0.0, 0.0]
+    for _ in range(3):
+        obs, *_ = peg.step(6)  # straight down, onto the surface and into it
+    assert peg.tip[0] == pytest.approx(10.0, abs=1e-6)  # not pushed sideways
+    fx, fy, mz = obs["wrench"]
+    assert fy == pytest.approx(20.0, rel=1e-3) and abs(fx) < 1e-6 and abs(mz) < 1e-6
+
+
+def test_two_peg_worlds_each_read_their_own_peg():
+    a = PegInHoleWorld(**PEG)
+    b = PegInHoleWorld(**PEG)
+    a.reset(options={"start": (10.0, 10.0)})
+    b.reset(options={"start": (40.0, 0.5)})
+    b.step(6)
+    b.step(6)  # b presses on its surface; a floats
+    a.step(6)
+    assert a.tip == pytest.approx([10.0, 9.0]) and not a.touching
+    assert b.tip[0] == pytest.approx(40.0) and b.touching and b.wrench[1] > 0.0
+    a.close()
+    b.close()
+
+
+def test_contact_forces_sum_over_contacts_and_a_light_touch_counts(peg):
+    peg.reset(options={"start": (32.0, 0.5)})
+    for a in [6] * 12 + [4] * 3:  # at the hole's bottom, against its left wall
+        peg.step(a)
+    obs, *_ = peg.step(5)  # down and left: the bottom pushes up, the wall pushes right
+    fx, fy, _ = obs["wrench"]
+    # each contact stops its share of the blocked push: sin 45 of max_force each
+    assert fx == pytest.approx(20.0 / math.sqrt(2), rel=1e-3)
+    assert fy == pytest.approx(20.0 / math.sqrt(2), rel=1e-3)
+    # in SI and internal units the wrench points the same way (units scale it, nothing else)
+    w = peg.wrench
+    assert obs["wrench"][0] / obs["wrench"][1] == pytest.approx(w[0] / w[1])
+    peg.reset(options={"start": (10.0, 0.5)})
+    peg.step(6)
+    peg.step(6)
+    peg.push(0.0, -1e-5)  # the lightest push: a hundred-thousandth of a step
+    assert peg.touching and peg.observation()["wrench"][1] == pytest.approx(20.0 * 1e-5, rel=1e-2)
+    peg.reset(options={"start": (32.0, 0.5)})
+    peg.push(0.0, 0.0)  # above the hole: no depth
+    assert peg.depth() == 0.0
+
+
+def test_the_peg_occupancy_includes_the_solids_boundary():
+    w = PegInHoleWorld(**PEG, hole_depth=6.0, clearance=0.0, hole_x=31.0)  # hole [29, 33]
+    occ, x0, y0, res = w.occupancy(2.0)  # cell centres on odd x, even y from -6
+    assert (x0, y0) == (0.0, -7.0)
+    at = lambda x, y: occ[round((y - y0) / res - 0.5), round((x - x0) / res - 0.5)]  # noqa: E731
+    assert at(27.0, 0.0) and at(27.0, -6.0)  # the surface's top, the block's bottom
+    assert at(29.0, -2.0) and at(33.0, -2.0)  # the hole's walls, on their faces
+    assert not at(31.0, -2.0)  # the hole
+    assert at(31.0, -6.0)  # the hole's bottom, its top face
+    assert not at(29.0, 0.0)  # the chamfer opens the mouth: x <= hl - 1 at the surface
+    assert not at(27.0, 2.0)  # above the surface
+    w.close()
