@@ -42,9 +42,11 @@ class BaseDynamics:
         self._queue.clear()
 
     def step(self, t: float, dt: float) -> Vec:
-        """The velocity over (t - dt, t]: the latest command due by ``t`` is the target; the
-        velocity moves towards it by the first-order lag, then the limits apply."""
-        while self._queue and self._queue[0][0] <= t + 1e-12:
+        """The velocity over (t - dt, t]: the latest command in effect at the interval's start
+        (due by ``t - dt``) is the target; the velocity moves towards it by the first-order lag,
+        then the limits apply. (Due by ``t`` applied a command up to one substep before its
+        latency had passed: at 10 substeps per 0.1 s period, 10 ms early.)"""
+        while self._queue and self._queue[0][0] <= t - dt + 1e-12:
             self.target = self._queue.popleft()[1]
         (vx, vy), (gx, gy) = self.v, self.target
         k = 1.0 - math.exp(-dt / self.tau) if self.tau > 0.0 else 1.0

@@ -40,7 +40,8 @@ def test_first_order_lag_follows_the_closed_form():
 def test_latency_delays_a_command_and_the_limits_hold():
     base = BaseDynamics(SimSettings(latency=0.03), 0)
     ts, xs, vs = drive(base, (2.0, 0.0), 0.1)
-    assert np.all(vs[ts < 0.03 - 1e-9] == 0.0) and np.all(vs[ts >= 0.03] == 2.0)
+    # the velocity over (t - dt, t] is the one in effect at t - dt: 2 m/s from the step after
+    assert np.all(vs[ts < 0.03 + 1e-9] == 0.0) and np.all(vs[ts > 0.03 + 1e-9] == 2.0)
     base = BaseDynamics(SimSettings(max_accel=10.0, speed_limit=0.5), 0)
     ts, xs, vs = drive(base, (2.0, 0.0), 0.1)
     assert np.max(np.diff(np.concatenate([[0.0], vs]))) <= 10.0 * 1e-4 + 1e-12
@@ -122,5 +123,104 @@ def test_the_realistic_peg_stops_on_the_surface_and_reports_the_contact():
         assert contacts[0] is False and contacts[-1] is True
         assert w.tip[1] == pytest.approx(0.0, abs=0.2)  # on the surface, not through it
         assert math.isclose(robot.true_pose()[1], w.tip[1] * p.unit)
+    finally:
+        w.close()
+
+
+# -- the edges the mutation run found untested --------------------------------------------------
+
+
+def test_a_base_at_rest_stays_there_and_both_axes_follow_the_lag():
+    base = BaseDynamics(SimSettings(tau=0.02), 0)
+    assert base.step(0.1, 0.1) == (0.0, 0.0)  # no command: no motion
+    tau = 0.02
+    base.command((1.2, -0.6), 0.0)  # diagonal: each axis follows the same closed form
+    t, dt = 0.0, 1e-3
+    for _ in range(50):
+        t += dt
+        vx, vy = base.step(t, dt)
+    k = 1 - math.exp(-t / tau)
+    assert (vx, vy) == pytest.approx((1.2 * k, -0.6 * k), rel=1e-9)
+
+
+def test_the_limits_hold_on_the_velocity_vector_not_per_axis():
+    # an acceleration limit below 1 m/s^2 applies too; diagonally it bounds |dv|
+    base = BaseDynamics(SimSettings(max_accel=0.5), 0)
+    base.command((3.0, 4.0), 0.0)
+    v = base.step(0.1, 0.1)
+    assert math.hypot(*v) == pytest.approx(0.05) and v[0] / v[1] == pytest.approx(0.75)
+    base = BaseDynamics(SimSettings(speed_limit=1.0), 0)
+    base.command((3.0, 4.0), 0.0)
+    v = base.step(0.1, 0.1)
+    assert v == pytest.approx((0.6, 0.8))  # speed 1, the direction kept
+
+
+def test_odometry_noise_is_the_seeds_normal_draws_on_each_axis():
+    base = BaseDynamics(SimSettings(pose_noise=0.01), 7)
+    g = np.random.default_rng(7)
+    for pose in ([1.0, 2.0], [3.0, -1.0]):
+        want = np.asarray(pose) + g.normal(0.0, 0.01, size=2)
+        np.testing.assert_array_equal(base.odometry(pose), want)
+    exact = BaseDynamics(SimSettings(), 7).odometry([1, 2])
+    assert exact.dtype == float and exact.tolist() == [1.0, 2.0]
+
+
+def test_a_realistic_maze_robot_moves_by_its_velocity_after_its_latency(maze):
+    s = SimSettings(dynamics="realistic", substeps=10, latency=0.05)
+    robot = RealisticRobot(maze, s, 0)
+    maze.reset(options={"start": (0.5, 0.5)})
+    robot.command((0.0, 1.0), 0.0)  # 1 m/s north, in effect from t = 0.05
+    contact, moved = robot.advance(0.0, 0.1)
+    assert not contact and moved == pytest.approx(0.05)  # half the period at 1 m/s
+    contact, moved = robot.advance(0.1, 0.1)
+    assert moved == pytest.approx(0.1)
+    assert maze.pos == pytest.approx([0.5, 0.5 + 0.15 / maze.unit])
+
+
+def test_a_contact_early_in_a_period_is_reported_even_if_the_end_is_free(maze):
+    s = SimSettings(dynamics="realistic", substeps=10, latency=0.05)
+    robot = RealisticRobot(maze, s, 0)
+    maze.reset(options={"start": (0.5, 0.5)})
+    maze._y = 0.26  # 0.01 units from touching the outer wall at y = 0
+    robot.base.target = (0.0, -1.0)  # pressing south into it
+    robot.command((0.0, 1.0), 0.0)  # then north, from t = 0.05
+    contact, _ = robot.advance(0.0, 0.1)
+    assert contact
+
+
+def test_the_realistic_observation_is_the_noisy_pose_and_the_asked_ring(maze):
+    robot = RealisticRobot(maze, SimSettings(dynamics="realistic", pose_noise=0.01), 3)
+    maze.reset(options={"start": (0.5, 0.5)})
+    g = np.random.default_rng(3)
+    obs = robot.observation(scan=True)
+    np.testing.assert_array_equal(obs["pose"], np.array([0.25, 0.25]) + g.normal(0, 0.01, 2))
+    np.testing.assert_array_equal(robot.true_pose(), [0.25, 0.25])
+    ring = obs["ranges"].copy()
+    maze.glide(2.0, 0.0)
+    assert (robot.observation(scan=False)["ranges"] == ring).all()
+    assert not (robot.observation(scan=True)["ranges"] == ring).all()
+
+
+def test_a_realistic_peg_pushes_once_per_physics_step():
+    p = WorldParams.from_file(CONFIG / "peg_in_hole.yaml")
+    w = make_world(p)
+    try:
+        robot = RealisticRobot(w, SimSettings(dynamics="realistic", latency=0.02), 0)
+        w.reset(options={"start": (20.0, 10.0)})
+        v = 1.0 * w.unit / p.dt  # one unit per physics step, up
+        robot.command((0.0, v), 0.0)
+        contact, moved = robot.advance(0.0, 0.1)  # 10 physics steps, the first 2 waiting
+        assert not contact and moved == pytest.approx(8 * w.unit)
+        contact, moved = robot.advance(0.1, p.dt)  # a period of one physics step
+        assert moved == pytest.approx(w.unit)
+        obs = robot.observation(scan=False)
+        assert set(obs) == {"pose", "wrench", "depth"}
+        # pressed into the surface, then lifted (from t = 0.3): the contact is reported
+        w.reset(options={"start": (20.0, 0.5)})
+        robot.reset()
+        robot.base.target = (0.0, -v)
+        robot.command((0.0, v), 0.28)  # in effect from 0.3: lifted over the period's last half
+        contact, _ = robot.advance(0.25, 0.1)
+        assert contact and not w.touching
     finally:
         w.close()
