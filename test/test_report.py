@@ -13,6 +13,7 @@ import statistics
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from tdavq_ros.experiments import report, runs, sweep
@@ -635,14 +636,14 @@ tdavq_sim:
     world: open_maze
     unit: 0.5
     size: [4.0, 3.0]
-    walls: [2.0, 0.0, 3.0, 1.0]
-    goal: [3.0, 2.0, 4.0, 3.0]
+    walls: [2.0, 2.0, 3.0, 3.0]
+    goal: [3.0, 0.0, 4.0, 3.0]
     start: [0.0, 0.0, 1.0, 3.0]
     step: 1.0
     max_steps: 30
 tdavq_planner:
   ros__parameters:
-    task: {kind: maze, unit: 0.5, step: 1.0, goal: [3.0, 2.0, 4.0, 3.0],
+    task: {kind: maze, unit: 0.5, step: 1.0, goal: [3.0, 0.0, 4.0, 3.0],
            workspace: [0.0, 0.0, 4.0, 3.0]}
     learner: {chi: 0.4, delta: 1.5, alpha: 0.3, gamma: 0.9, lam: 0.8, epsilon_start: 1.0,
               epsilon_end: 0.1, epsilon_decay_trials: 20}
@@ -685,19 +686,15 @@ def test_a_run_trains_into_its_folder_and_its_summary_reads_it_back(tiny, tmp_pa
     reached = [ok for ok, _, _ in seen["greedy"]]
     assert s["greedy_reach"] == pytest.approx(sum(reached) / len(reached))
     assert s["learner_reach"] == pytest.approx(sum(seen["learner"]) / len(seen["learner"]))
-    w = seen["world"]
-    stretch = [
-        n / max(w.shortest_path(st), 1)
-        for st, (ok, n, _) in zip(seen["starts"], seen["greedy"])
-        if ok
-    ]
-    if stretch:
-        import statistics
-
-        assert s["greedy_stretch"] == pytest.approx(statistics.median(stretch))
-    else:
-        assert math.isnan(s["greedy_stretch"]) and math.isnan(s["cells_on_path"])
-    # every free lattice point of the 4 x 3 maze: 12 centres, 2 of them in the wall... (2.5, 0.5)
+    w, agent = seen["world"], seen["agent"]
+    done = [(st, n, p) for st, (ok, n, p) in zip(seen["starts"], seen["greedy"]) if ok]
+    assert len(done) >= 2  # the tiny room is learnt: the stretch below means something
+    stretch = [n / max(w.shortest_path(st), 1) for st, n, _ in done]
+    assert s["greedy_stretch"] == pytest.approx(statistics.median(stretch))
+    assert s["cells_on_path"] == statistics.median(
+        len({agent.cell_of(q) for q in p}) for _, _, p in done
+    )
+    # every free lattice point of the 4 x 3 maze: 12 centres, one of them, (2.5, 2.5), in the wall
     assert s["lattice_states"] == 11
     assert "greedy_reach" not in runs.train_run(
         runs.run_config.load("peg_in_hole").replace(trials=1, max_steps=3), 0, tmp_path / "peg"
@@ -777,9 +774,26 @@ def test_a_partition_plot_gets_paths_from_starts_of_the_region(tiny, monkeypatch
     assert (a_agent, a_world, a_path, title, unit) == (agent, world, Path("p.png"), "t", 0.5)
     assert dirs == cfg.make_task().directions and got["kw"] == {"marks": [(1, 2)]}
     assert len(paths) == 4
-    starts = {(x * 0.5, y * 0.5) for x, y in world.starts}
-    assert all(p[0] in starts for p in paths)  # each from a start of the region (metres)
+    # each from a start of the region drawn by a generator seeded 0 (metres)
+    g = np.random.default_rng(0)
+    for p in paths:
+        x, y = world.starts[int(g.integers(len(world.starts)))]
+        assert p[0] == (x * 0.5, y * 0.5)
+    runs.plot_partition(cfg, agent, world, Path("p.png"), "t")
+    assert len(got["args"][6]) == 3 and got["kw"] == {"marks": ()}  # three paths by default
     world.close()
+    # the peg has no start lattice: path k starts where the rollout's own reset puts it after
+    # reset(seed=100 + k), the next draw of that seeded stream
+    pcfg = runs.run_config.load("peg_in_hole").replace(trials=1, max_steps=5)
+    pworld = pcfg.make_world()
+    pagent, _ = train(pcfg, seed=0, world=pworld, trials=1)
+    runs.plot_partition(pcfg, pagent, pworld, Path("q.png"), "peg", n_paths=2)
+    starts = [p[0] for p in got["args"][6]]
+    for k, first in enumerate(starts):
+        pworld.reset(seed=100 + k)
+        obs, _ = pworld.reset()
+        assert first == (float(obs["pose"][0]), float(obs["pose"][1]))
+    pworld.close()
 
 
 def _parent() -> dict:
@@ -795,3 +809,121 @@ def test_the_local_pools_workers_fork_from_a_clean_server_not_from_the_caller():
 
     (done,) = execute([Run("p", _parent)], "local", 1, progress=False)
     assert done["ppid"] != os.getpid()
+
+
+# -- the edges the mutation run found untested --------------------------------------------------
+
+KNOWN = ", ".join(sorted(sweep.SWEEPABLE))
+
+
+def test_sweep_messages_word_for_word():
+    for bad, message in [
+        ("trials=5", f"bad --set 'trials=5': expected name=v1,v2 with a name in {KNOWN}"),
+        ("rho=-1", "--set rho: rho must be >= 0.0, got -1.0"),
+        ("rho=0.1=2", "--set rho: '0.1=2' is not a number"),  # split at the first '='
+    ]:
+        with pytest.raises(ValueError) as e:
+            sweep.parse_sets([bad])
+        assert str(e.value) == message
+    with pytest.raises(ValueError) as e:
+        sweep.checked("trials", 5)
+    assert str(e.value) == f"cannot sweep 'trials': the settings are {KNOWN}"
+    assert "alpha, bump_penalty, bump_rule" in KNOWN  # sorted, comma-separated
+
+
+@pytest.mark.parametrize(
+    "cells, verdict",
+    [([112, 112], "close"), ([113, 113], "fewer cells"), ([68, 68], "close"),
+     ([67, 67], "fewer cells")],
+)  # fmt: skip
+def test_the_merge_rows_have_the_papers_numbers_and_judge_within_a_quarter_of_90(cells, verdict):
+    rs = [{"variant": "merge", "seed": k, "cells": c, "solved": True, "greedy_stretch": 1.0,
+           "cells_on_path": 15, "max_cells": 200} for k, c in enumerate(cells)]  # fmt: skip
+    got = table({"fig6": {"runs": rs}})
+    assert got["Critical maze with merging: cells after 5000 trials (Figs. 6, 7)"] == (
+        "just over 90", stat(cells), verdict)  # fmt: skip
+    assert got["Critical maze with merging: seeds solved (≥ 90 % over last 100)"][0] == "solved"
+    assert got["Critical maze: cells visited on the greedy path"][0] == "about 15"
+    assert got["Critical maze: peak cells before merging brings them down (Fig. 7)"][0] == (
+        "about 200")  # fmt: skip
+
+
+def test_the_grid_maze_at_exactly_1200_states_is_the_same():
+    g = [{"variant": "grid", "seed": 0, "cells": 1200, "successes": 0, "solved": False,
+          "first_success": -1}]  # fmt: skip
+    assert (
+        table({"grid-maze": {"runs": g}})["Uniform grid on the critical maze: states"][2] == "same"
+    )
+
+
+def test_more_edges_of_the_notes_and_the_times(tmp_path):
+    (cells,) = report.notes({"fig6": {"runs": _fig6([60], [200])}})
+    assert "70 % fewer where the paper has 56 % fewer" in cells  # 1 - 60/200, not 70.7
+    assert report._core_time([{}] * 30) == " (0.0 core-min summed over the runs)"
+    s = {n: {"title": n, "runs": [], "wall_s": 600.0, "seeds": 1} for n in ("peg", "grid-peg")}
+    text = report.write(tmp_path, s, 600.0, 2, False).read_text()
+    assert "Seeds: 2 per experiment (peg: 1, grid-peg: 1). Wall time: 10.0 min" in text
+    assert "- **peg** (peg): 0 runs, 10.0 min (0.0 core-min summed over the runs)" in text
+
+
+def test_a_hundred_trials_make_one_window():
+    ok = [1] * 95 + [0] * 5
+    s = runs.summarize(None, _results(ok, [9] * 100, [3] * 100), SimpleNamespace(n_cells=3), 0)
+    assert s["trial_90pct"] == 100
+
+
+def test_the_sweep_file_edges(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep.plots, "spread", lambda *a: None)
+    a, b, c = {"rho": 0.1}, {"rho": 0.2}, {"rho": 0.3}
+    rec = {"setting": c, "seed": 0, "trials": 5, "solved": True, "cells": 4,
+           "success_last100": 1.0, "final_steps": 3.0, "max_cells": 4}  # fmt: skip
+    failed = [{"run": "rho=0.1 seed 0", "error": "E: x"}]
+    lines = sweep.write_sweep(tmp_path, "peg", [a, b, c], [rec], failed, 1, 600.0)
+    lines = lines.read_text().splitlines()
+    assert lines[2].startswith("1 seeds per setting, 5 trials each; wall time 10.0 min.")
+    assert lines[5] == "|---|---|---|---|---|---|"  # not a maze: no greedy columns
+    assert lines[6].startswith("| rho=0.3 | ")  # after two settings with no finished run
+    assert lines[7:11] == ["", "Runs that failed (their error):", "", "- rho=0.1 seed 0: E: x"]
+    empty = sweep.write_sweep(tmp_path, "peg", [a], [], [], 1, 0.0).read_text().splitlines()
+    assert empty[2].startswith("1 seeds per setting, ? trials each;")
+
+
+def test_a_sweeps_runs_are_the_seeds_own_and_resume_only_the_same_setting(tiny, tmp_path,
+                                                                          monkeypatch):  # fmt: skip
+    import csv
+
+    calls = []
+
+    def in_process(rs, backend, jobs, address, label, describe):
+        calls.append(backend)
+        out = []
+        for r in rs:
+            if "seed 1" in r.key:  # a run that fails on its worker
+                out.append({"run": r.key, "error": "RuntimeError: planted"})
+            else:
+                out.append(r.fn(*r.args))
+        return out
+
+    monkeypatch.setattr(sweep, "execute", in_process)
+    monkeypatch.setattr(sweep.plots, "spread", lambda *a: None)
+    out = tmp_path / "a" / "sweep"  # its parent does not exist yet
+    path = sweep.run_sweep(tiny, {"rho": [0.1]}, 2, out)
+    assert calls == ["local"]
+    lines = path.read_text().splitlines()
+    assert lines[0] == f"# Sweep on {tiny}"
+    # the task file's 20 trials (not quick's 30), wall time of seconds
+    assert lines[2].startswith("2 seeds per setting, 20 trials each; wall time 0.")
+    assert "- rho=0.1 seed 1: RuntimeError: planted" in lines
+    d = out / "rho=0.1" / "seed0"
+    direct = runs.train_run(runs.run_config.load(tiny), 0, tmp_path / "direct")
+    rows = lambda f: [(r["steps"], r["success"]) for r in csv.DictReader(open(f))]  # noqa: E731
+    assert rows(d / "metrics.csv") == rows(tmp_path / "direct" / "metrics.csv")  # seed 0's own
+    assert direct["wall_s"] < 120.0
+    # called again without resume: trained again
+    mtime = (d / "metrics.csv").stat().st_mtime_ns
+    sweep.run_sweep(tiny, {"rho": [0.1]}, 1, out)
+    assert (d / "metrics.csv").stat().st_mtime_ns != mtime
+    # a setting that prints the same (rho=0.1000001 is "rho=0.1") is not the same run
+    sweep.run_sweep(tiny, {"rho": [0.1000001]}, 1, out, resume=True)
+    saved = json.loads((d / "summary.json").read_text())
+    assert saved["setting"] == {"rho": 0.1000001} and "resumed" not in saved
