@@ -17,7 +17,8 @@ tdavq_sim:
     step: 1.0                  # units per action (constant speed: step / dt)
     dt: 0.01                   # s per physics step, one per action
     max_force: 20.0            # N: the arm's push when blocked
-    friction: 0.1
+    friction: 0.01             # Coulomb coefficient (what every run until 2026-12 had in effect:
+                               # 0.1 was squared by PyBullet's product of the two bodies' values)
     max_steps: 600
 
 tdavq_planner:

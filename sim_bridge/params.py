@@ -144,7 +144,9 @@ class WorldParams:
     max_force: float = setting(
         20.0, "peg: N, the arm's push when blocked (sets the peg's effective mass)", gt=0.0
     )
-    friction: float = setting(0.1, "peg: friction coefficient", ge=0.0)
+    friction: float = setting(
+        0.01, "peg: Coulomb friction coefficient of the peg on the surface and the hole", ge=0.0
+    )
     dt: float = setting(0.01, "peg: s per physics step (one per action)", gt=0.0)
 
     def __post_init__(self) -> None:

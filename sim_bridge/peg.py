@@ -61,11 +61,13 @@ class PegInHoleWorld(BulletWorld):
         self.peg = pb.createMultiBody(
             1.0, shape, -1, [p.hole_x, 10.0, 0.0], physicsClientId=self._cid
         )
-        for b in [*self.blocks, self.peg]:
+        # PyBullet multiplies the two bodies' coefficients: the blocks' 1 makes the contact's
+        # coefficient the peg's, ``friction`` (both at ``friction`` gave friction squared)
+        for b, mu in [*((b, 1.0) for b in self.blocks), (self.peg, p.friction)]:
             pb.changeDynamics(
                 b,
                 -1,
-                lateralFriction=p.friction,
+                lateralFriction=mu,
                 restitution=0.0,
                 linearDamping=0.0,
                 angularDamping=0.0,
@@ -181,9 +183,12 @@ class PegInHoleWorld(BulletWorld):
 
     def _read(self) -> None:
         cid = self._cid
+        # PyBullet finds the contacts before it moves the bodies: their points belong to the
+        # pose the step started from, so the moment's lever arm is taken from that pose
+        ox, oy = self._tx, self._ty
         pos, _ = pb.getBasePositionAndOrientation(self.peg, physicsClientId=cid)
         self._tx, self._ty = tx, ty = pos[0], pos[1]
-        wy = ty + self.peg_l  # the wrist: the peg's top centre (tx, wy)
+        wy = oy + self.peg_l  # the wrist: the peg's top centre (ox, wy), when they touched
         fx = fy = mz = 0.0
         touching = False
         for cp in pb.getContactPoints(bodyA=self.peg, physicsClientId=cid):
@@ -196,7 +201,7 @@ class PegInHoleWorld(BulletWorld):
             # friction opposite to PyBullet's lateral directions (which are B's)
             gx = fn * n[0] - f1 * d1[0] - f2 * d2[0]
             gy = fn * n[1] - f1 * d1[1] - f2 * d2[1]
-            px, py = cp[5][0] - tx, cp[5][1] - wy
+            px, py = cp[5][0] - ox, cp[5][1] - wy
             fx += gx
             fy += gy
             mz += px * gy - py * gx

@@ -427,12 +427,10 @@ def test_a_blocked_push_meets_max_force_at_the_tip(peg):
     assert abs(mz) < 1e-6  # pushed straight at the tip: no moment about the wrist above it
 
 
-DEFECT = ("known defect: the moment's lever arm mixes the contact point before the step with the "
-          "peg's pose after it (docs/testing.md)")  # fmt: skip
-
-
-@pytest.mark.xfail(strict=True, reason=DEFECT)
-def test_sliding_along_the_surface_the_moment_is_friction_times_the_peg_length(peg):
+def test_sliding_along_the_surface_the_moment_is_friction_times_the_peg_length():
+    """PyBullet finds the contact before it moves the peg: the lever arm is from the pose the
+    step began at (it was from the pose after it: while sliding, 10x the true moment)."""
+    peg = PegInHoleWorld(**PEG, friction=0.3)
     peg.reset(options={"start": (10.0, 0.5)})
     peg.step(6)
     peg.step(6)
@@ -441,6 +439,7 @@ def test_sliding_along_the_surface_the_moment_is_friction_times_the_peg_length(p
     assert fx < 0.0
     # Mz = (p - wrist) x f with p the tip, peg_l below the wrist: -(-peg_l L) fx
     assert mz == pytest.approx(8.0 * peg.unit * fx, rel=0.05)
+    peg.close()
 
 
 def test_depth_counts_only_inside_the_hole_and_insertion_at_insert_depth(peg):
@@ -741,19 +740,16 @@ def test_in_the_hole_the_peg_stops_at_its_walls_upright(peg):
     assert orientation == pytest.approx((0.0, 0.0, 0.0, 1.0), abs=1e-9)  # held upright
 
 
-FRICTION = ("known defect: PyBullet multiplies the two bodies' friction coefficients, so the "
-            "effective one is friction squared (docs/algorithm.md)")  # fmt: skip
-
-
-@pytest.mark.xfail(strict=True, reason=FRICTION)
 def test_sliding_friction_is_the_configured_coefficient():
+    """Coulomb: sliding, |Ft| = mu N with mu the setting (it was mu squared: PyBullet
+    multiplies the two bodies' coefficients)."""
     w = PegInHoleWorld(**PEG, friction=0.3)
     w.reset(options={"start": (10.0, 0.5)})
     for a in (6, 6, 7, 7):
         obs, *_ = w.step(a)
     fx, fy, _ = obs["wrench"]
     w.close()
-    assert -fx == pytest.approx(0.3 * fy, rel=0.02)  # Coulomb: sliding, |Ft| = mu N
+    assert -fx == pytest.approx(0.3 * fy, rel=0.02)
 
 
 def test_more_friction_holds_back_more():
