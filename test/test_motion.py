@@ -194,3 +194,35 @@ def test_the_motion_status_counts_outcomes_rate_and_bumps_over_the_last_moves():
         same.start(0, np.zeros(2), 1.0)
         same.ended(REACHED, 1.0, trial=1)
     assert same.rate() == 0.0
+
+
+# -- a move's speed and progress against numpy (the edges the training mutation run named) -----
+
+
+def test_a_moves_speed_is_the_least_squares_slope_of_its_window_and_progress_its_projection():
+    from tdavq_ros.training.motion import Move, MoveLimits, ramped
+
+    lim = MoveLimits(step=0.5, speed=0.5, accel=0.0, reach=5.0, min_progress=0.0,
+                     stall_time=0.35, step_timeout=100.0, contact_force=0.0)  # fmt: skip
+    m = Move(1, (0.6, 0.8), (1.0, 2.0), 10.0, lim)
+    assert m.speed() is None  # one pose: no speed
+    rng = np.random.default_rng(0)
+    ts, xs, ys = [0.0], [0.0], [0.0]
+    for k in range(1, 9):
+        t = 0.1 * k
+        x, y = 0.3 * 0.6 * t + rng.normal(0, 1e-3), 0.3 * 0.8 * t + rng.normal(0, 1e-3)
+        assert m.observe((1.0 + x, 2.0 + y), 10.0 + t) is None
+        ts.append(t), xs.append(x), ys.append(y)
+        assert m.progress == pytest.approx((0.6 * x + 0.8 * y) / 0.5)
+        # the window: the poses of the last stall_time
+        keep = [i for i, s in enumerate(ts) if s >= t - 0.35 - 1e-9]
+        if len(keep) >= 2:
+            vx = np.polyfit(np.array(ts)[keep], np.array(xs)[keep], 1)[0]
+            vy = np.polyfit(np.array(ts)[keep], np.array(ys)[keep], 1)[0]
+            assert m.speed() == pytest.approx(math.hypot(vx, vy), rel=1e-6)
+    assert m.target() == (0.6 * 0.5, 0.8 * 0.5)
+    # the ramp: towards the target by at most accel * dt along the gap, at once without accel
+    assert ramped((3.0, 4.0), (0.0, 0.0), 0.1, 10.0) == pytest.approx((0.6, 0.8))
+    assert ramped((3.0, 4.0), (0.0, 0.0), 0.1, 0.0) == (3.0, 4.0)
+    assert ramped((0.3, 0.4), (0.0, 0.0), 0.1, 10.0) == (0.3, 0.4)  # within reach: exactly
+    assert ramped((3.0, 4.0), (1.0, 1.0), -1.0, 10.0) == (1.0, 1.0)  # no time: no change

@@ -138,3 +138,70 @@ def test_task_and_world_sections_agree():
             assert task["goal"] == sim["goal"], name
         if "insert_depth" in task:
             assert task["insert_depth"] == sim["insert_depth"], name
+
+
+# -- the trial log, row by row (the edges the training mutation run named) --------------------
+
+
+def test_a_trial_row_is_rounded_integer_and_written_as_text(tmp_path):
+    from tdavq_ros.training.trial_log import TrialLog, TrialResult
+
+    r = TrialResult(3, 7, 0.12345678, True, 5, 0.98765432, 2, "goal")
+    row = r.row()
+    assert row == {"trial": 3, "steps": 7, "return": 0.123457, "success": 1, "cells": 5,
+                   "epsilon": 0.987654, "merged": 2, "end": "goal"}  # fmt: skip
+    assert type(row["success"]) is int
+    log = TrialLog(tmp_path / "m.csv")
+    log.append(r)
+    log.close()
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    assert lines == ["trial,steps,return,success,cells,epsilon,merged,end",
+                     "3,7,0.123457,1,5,0.987654,2,goal"]  # fmt: skip
+
+
+def test_a_failing_disk_is_counted_and_named_never_raised(tmp_path, monkeypatch):
+    from tdavq_ros.training.trial_log import TrialLog, TrialResult
+
+    log = TrialLog(tmp_path / "m.csv")
+    assert (log.failures, log.last_error, log.rows) == (0, "", 0)
+
+    def full(row):
+        raise OSError(28, "No space left on device")
+
+    good = log._w.writerow
+    log._w.writerow = full
+    log.append(TrialResult(1, 2, 0.0, False, 1, 0.5))
+    log.append(TrialResult(2, 2, 0.0, False, 1, 0.5))
+    assert (log.failures, log.rows) == (2, 0)
+    assert log.last_error == "OSError: [Errno 28] No space left on device"
+    log._w.writerow = good
+    log.append(TrialResult(3, 2, 0.0, False, 1, 0.5))
+    assert (log.failures, log.rows, log.last_error) == (2, 1, "")  # the error is cleared
+
+    def eio(fd):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr("tdavq_ros.training.trial_log.os.fsync", eio)
+    log.sync()
+    assert log.failures == 3 and log.last_error == "OSError: [Errno 5] Input/output error"
+    log.close()
+    log.sync()  # closed: nothing to push, nothing raised, nothing counted
+    log.close()
+    assert log.failures == 3
+
+
+def test_a_resumed_log_keeps_its_numbered_rows_and_reads_blanks_as_zero(tmp_path):
+    from tdavq_ros.training.trial_log import TrialLog, read_metrics
+
+    f = tmp_path / "m.csv"
+    f.write_text("trial,steps,return,success,cells,epsilon,merged,end\n"
+                 "1,5,0.5,1,2,0.9,,goal\n"
+                 "junk,5,0.5,1,2,0.9,0,\n"
+                 "2,6,0.0,0,2,0.8,1,\n"
+                 "3,6,0.0,0,2,0.8,1,limit\n")  # fmt: skip
+    log = TrialLog(f, keep=2)  # trials 1 and 2; a row whose trial is no number is dropped
+    log.close()
+    m = read_metrics(f)
+    assert m["trial"].tolist() == [1.0, 2.0] and log.rows == 2
+    assert m["merged"].tolist() == [0.0, 1.0]  # a blank number reads as 0
+    assert m["end"].tolist() == ["goal", ""]  # a blank end stays blank
