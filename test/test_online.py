@@ -500,3 +500,37 @@ def test_the_codebook_is_published_every_snapshot_every_trials_and_merges_are_lo
             assert said == [], said
     assert any(merged.values())
     assert r.logs[-1].startswith("done after 6 trials; checkpoint ")
+
+
+def test_real_time_moves_run_on_the_nodes_clock_and_at_one_step_per_period(tmp_path):
+    """In real time a move is timed by when its poses arrived, not by their header stamps (a
+    driver's own clock, here 0.08 s behind): a move into a wall ends blocked after the stall
+    window, not timed out; the commanded speed is one task step per control period."""
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    lag = 0.08  # close to step_timeout (10 moves of 0.01 s): a stamp-timed move times out
+
+    def late_pose():
+        r.stamp += 0.01
+        r.wall.t += 0.01
+        return s.on_input("pose", "map", r.pos, r.stamp - lag, r.stamp)
+
+    speeds = []
+    for _ in range(400):
+        late_pose()
+        v = s.tick(r.stamp)
+        s.trials.poll_reset()
+        for f in r.calls:
+            if f.done() and not getattr(f, "seen", False):
+                f.seen = True
+                s.trials.reset_answered(f)
+        if v not in (None, STOP):
+            speeds.append(math.hypot(*v))
+        r.move(v)
+        if len(r.trials) >= 3 and any(d.outcome == "blocked" for d in r.decisions):
+            break
+    outcomes = [d.outcome for d in r.decisions]
+    assert "blocked" in outcomes and "timeout" not in outcomes, outcomes
+    # 0.5 m per step at 100 Hz: 50 m/s (the rig's robot jumps a step per command)
+    assert speeds and max(speeds) == pytest.approx(0.5 * 100.0)
