@@ -427,3 +427,35 @@ def test_ctrl_c_between_trials_saves_the_finished_trials_with_the_world_stream(
                        resume=part / "checkpoint.npz")  # fmt: skip
     np.testing.assert_array_equal(resumed.q, whole_q)
     assert (part / "metrics.csv").read_text() == whole_log
+
+
+def test_the_background_writer_keeps_the_newest_snapshot_and_flush_waits_for_it(tmp_path):
+    """A writer held at its gate: flush times out (False) while a write is stuck, returns True
+    once it is done; snapshots taken meanwhile are coalesced to the newest; close ends the
+    thread; a foreground saver has nothing to wait for."""
+    import threading
+
+    gate, started = threading.Event(), threading.Event()
+
+    def held():
+        started.set()
+        assert gate.wait(10.0)
+
+    a = mergeable()
+    saver = Autosaver(tmp_path / "ck.npz", background=True, before_write=held)
+    saver.save(a)
+    assert started.wait(10.0) and saver.busy
+    t0 = time.monotonic()
+    assert saver.flush(timeout=0.2) is False  # stuck in its write: not done in time
+    assert 0.2 <= time.monotonic() - t0 < 5.0  # and it did wait, about the timeout
+    a.trial = 7
+    saver.save(a)  # two more snapshots while the first is being written: the newest wins
+    a.trial = 9
+    saver.save(a)
+    threading.Timer(0.1, gate.set).start()
+    assert saver.flush(timeout=10.0) is True and not saver.busy
+    assert saver.written == 2 and load(tmp_path / "ck.npz").trial == 9  # the first and the newest
+    thread = saver._thread
+    saver.close()
+    assert saver._thread is None and not thread.is_alive()
+    assert Autosaver(tmp_path / "fg.npz").flush(timeout=0.0) is True
