@@ -534,3 +534,17 @@ def test_real_time_moves_run_on_the_nodes_clock_and_at_one_step_per_period(tmp_p
     assert "blocked" in outcomes and "timeout" not in outcomes, outcomes
     # 0.5 m per step at 100 Hz: 50 m/s (the rig's robot jumps a step per command)
     assert speeds and max(speeds) == pytest.approx(0.5 * 100.0)
+
+
+def test_a_lockstep_sim_whose_clock_starts_at_zero_is_answered_from_its_first_period(tmp_path):
+    """Every complete observation of a new period is a tick, from the first one on a clock
+    that starts at 0 (no period is taken for one already answered), counted once each."""
+    r = Rig(tmp_path, lockstep=True)
+    r.stamp, r.wall.t = 0.0, 0.0
+    r.session.activate()
+    answers = [r.pose() for _ in range(5)]
+    assert all(v is not None and math.hypot(*v) == pytest.approx(50.0) for v in answers)
+    assert (r.session.seq, r.session.stepped_seq) == (5, 5)
+    assert r.session.last_tick == pytest.approx(0.05)
+    # the same period's observation again (a duplicate) is no new tick
+    assert r.session.on_input("pose", "map", r.pos, r.stamp, r.stamp) is None
