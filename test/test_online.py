@@ -548,3 +548,24 @@ def test_a_lockstep_sim_whose_clock_starts_at_zero_is_answered_from_its_first_pe
     assert r.session.last_tick == pytest.approx(0.05)
     # the same period's observation again (a duplicate) is no new tick
     assert r.session.on_input("pose", "map", r.pos, r.stamp, r.stamp) is None
+
+
+def test_the_reset_and_operator_messages_word_for_word(tmp_path):
+    r = Rig(tmp_path, reset="hang", reset_timeout=1.0)
+    r.session.activate()
+    while not r.calls:
+        r.step()
+    for _ in range(150):  # past the 1 s timeout
+        r.step()
+    assert ("reset service /tdavq_sim/reset gave no answer in 1 s (attempt 1); retrying in "
+            "0.25 s (robot stopped)") in r.logs  # fmt: skip
+    (tmp_path / "o").mkdir()
+    o = Rig(tmp_path / "o", reset_mode="operator")
+    o.session.activate()
+    assert o.session.trials.active and not o.session.trials.closing
+    while not o.trials:
+        o.step()
+    assert o.logs[-1] == (
+        f"trial {len(o.trials)} ended: waiting for a person to put the robot back and call "
+        "~/continue"
+    )
