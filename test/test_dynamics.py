@@ -224,3 +224,24 @@ def test_a_realistic_peg_pushes_once_per_physics_step():
         assert contact and not w.touching
     finally:
         w.close()
+
+
+def test_realistic_moves_east_too_and_the_speed_limit_scales_both_axes(maze):
+    robot = RealisticRobot(maze, SimSettings(dynamics="realistic", substeps=10), 0)
+    maze.reset(options={"start": (0.5, 0.5)})
+    robot.command((1.0, 0.0), 0.0)  # east at 1 m/s over one period of 0.1 s
+    contact, moved = robot.advance(0.0, 0.1)
+    assert maze.pos == pytest.approx([0.5 + 0.1 / maze.unit, 0.5]) and moved == pytest.approx(0.1)
+    base = BaseDynamics(SimSettings(speed_limit=2.0), 0)
+    base.command((3.0, 4.0), 0.0)
+    assert base.step(0.1, 0.1) == pytest.approx((1.2, 1.6))
+    p = WorldParams.from_file(CONFIG / "peg_in_hole.yaml")
+    w = make_world(p)
+    try:
+        r = RealisticRobot(w, SimSettings(dynamics="realistic"), 0)
+        w.reset(options={"start": (20.0, 10.0)})
+        r.command((1.0 * w.unit / p.dt, 0.0), 0.0)  # a unit per physics step, east
+        r.advance(0.0, 0.05)
+        assert w.tip == pytest.approx([25.0, 10.0])
+    finally:
+        w.close()

@@ -678,6 +678,13 @@ def test_a_run_trains_into_its_folder_and_its_summary_reads_it_back(tiny, tmp_pa
 
     d = tmp_path / "run"
     s = runs.train_run(cfg, 3, d, after)
+    # the runner's own run of seed 3, every trial the same
+    from tdavq_ros.training.runner import train
+
+    _, ref = train(cfg, seed=3, out=tmp_path / "ref", save_every=2)
+    assert [(r.steps, r.success) for r in ref] == [
+        (int(r["steps"]), bool(int(r["success"]))) for r in csv.DictReader(open(d / "metrics.csv"))
+    ]
     rows = list(csv.DictReader(open(d / "metrics.csv")))
     assert len(rows) == 20 == s["trials"] and s["extra"] == 1 and seen["d"] == d
     assert s["cells"] == load(d / "checkpoint.npz").n_cells

@@ -895,3 +895,23 @@ def test_the_peg_occupancy_includes_the_solids_boundary():
     assert not at(29.0, 0.0)  # the chamfer opens the mouth: x <= hl - 1 at the surface
     assert not at(27.0, 2.0)  # above the surface
     w.close()
+
+
+def test_a_peg_step_counts_and_truncates_and_names_a_bad_start():
+    w = PegInHoleWorld(**PEG, max_steps=3)
+    w.reset(options={"start": (10.0, 10.0)})
+    out = [w.step(6) for _ in range(3)]
+    assert [o[4]["steps"] for o in out] == [1, 2, 3]
+    assert [o[3] for o in out] == [False, False, True]  # truncated at max_steps exactly
+    assert all(o[1] == 0.0 and o[2] is False for o in out)  # no reward, never terminated here
+    w.close()
+    with pytest.raises(ValueError) as e:
+        PegInHoleWorld(**PEG, peg_start=[1.0, 2.0, 3.0])
+    assert str(e.value) == "peg_start must hold groups of 4 numbers (x0, y0, x1, y1), got 3"
+    assert PegInHoleWorld(**PEG).occupancy()[3] == 0.5  # the default resolution
+
+
+def test_a_start_region_option_is_named_when_malformed(room):
+    with pytest.raises(ValueError) as e:
+        room.reset(options={"start_region": (1.0, 2.0)})
+    assert str(e.value) == "start_region must hold groups of 4 numbers (x0, y0, x1, y1), got 2"
