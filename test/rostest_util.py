@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -99,3 +100,26 @@ def spin_for(ex: SingleThreadedExecutor, seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         ex.spin_once(timeout_sec=0.005)
+
+
+#: after a service is found, how long to let discovery match this client's reply reader too:
+#: rmw_fastrtps waits only max_blocking_time (100 ms) for it, then drops the reply ("failed to
+#: send response (timeout): client will not receive response", ros2/rmw_fastrtps#704; seen
+#: here once on a quiet machine: the ~/merge call never answered)
+SETTLE = 0.5
+
+
+def call(node: Any, ex: SingleThreadedExecutor, srv_type: Any, name: str, req: Any,
+         timeout: float = 30.0) -> Any:  # fmt: skip
+    """Call a service and wait for its answer; one client per node and service, kept (a new
+    client is given SETTLE seconds to be discovered by the server before its first request)."""
+    clients = node.__dict__.setdefault("_test_clients", {})
+    cli = clients.get(name)
+    if cli is None:
+        cli = node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout), f"{name}: no such service"
+        spin_for(ex, SETTLE)
+        clients[name] = cli
+    fut = cli.call_async(req)
+    assert spin_until(ex, fut.done, timeout), f"{name}: no answer in {timeout} s"
+    return fut.result()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+import rostest_util
 from geometry_msgs.msg import Twist
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -24,11 +25,7 @@ NODE = "/tdavq_planner"
 
 
 def call(node, ex, srv_type, name, req, timeout=20.0):
-    cli = node.create_client(srv_type, name)
-    assert cli.wait_for_service(timeout), name
-    fut = cli.call_async(req)
-    assert spin_until(ex, fut.done, timeout), name
-    return fut.result()
+    return rostest_util.call(node, ex, srv_type, name, req, timeout)
 
 
 def state(node, ex) -> str:

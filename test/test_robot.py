@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rostest_util
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -213,10 +214,8 @@ def test_a_fuzzer_flooding_the_inputs_cannot_hurt_the_learner(tmp_path):
             assert enough(), (counted() if diags else "no diagnostics", len(moves), rate)
             spin_for(ex, 1.5)  # the next /diagnostics, after the last message
             got = counted()
-            cli = node.create_client(Trigger, "/tdavq_planner/save")
-            assert cli.wait_for_service(10)
-            fut = cli.call_async(Trigger.Request())
-            assert spin_until(ex, fut.done, 60) and fut.result().success, fut.result()
+            r = rostest_util.call(node, ex, Trigger, "/tdavq_planner/save", Trigger.Request(), 60)
+            assert r.success, r
     finally:
         pl.stop()
     # every kind was seen and counted under its reason (best-effort QoS may drop a few); a bad
@@ -290,6 +289,7 @@ def test_operator_mode_waits_for_continue(tmp_path):
             listen(node, trials, diags)
             cont = node.create_client(Trigger, "/tdavq_planner/continue")
             assert cont.wait_for_service(20)
+            spin_for(ex, rostest_util.SETTLE)  # the server matches this client's replies too
             assert spin_until(ex, lambda: len(trials) == 1, 30), pl.output()
             n = len(drv.cmds)
             spin_for(ex, 1.5)

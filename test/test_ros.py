@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import rostest_util
 from diagnostic_msgs.msg import DiagnosticArray
 from rostest_util import new_domain, probe_node, spin_for, spin_until, start
 from standin import StandInDriver, box_task
@@ -72,12 +73,9 @@ def test_stand_in_driver_rate_merge_and_trials(tmp_path, box_file):
             assert moving and all(s == pytest.approx(25.0) for s in moving)
             assert spin_until(ex, lambda: len(trials) >= 3 and drv.resets >= 3, 30)
             assert trials[0][0] == 1 and trials[0][1] <= 60 and len(trials[0]) == 6
-            cli = node.create_client(Trigger, "/tdavq_planner/merge")
-            assert cli.wait_for_service(10)
-            fut = cli.call_async(Trigger.Request())
-            assert spin_until(ex, fut.done, 30)
-            msg = fut.result().message
-            assert fut.result().success and msg.startswith("merge at the end of trial "), msg
+            r = rostest_util.call(node, ex, Trigger, "/tdavq_planner/merge", Trigger.Request())
+            msg = r.message
+            assert r.success and msg.startswith("merge at the end of trial "), msg
             k = int(msg.split("trial ")[1].split(" ")[0])
             assert spin_until(ex, lambda: len(trials) >= k, 30)
             assert spin_until(ex, lambda: "~/merge: cells before" in planner.output(), 10)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import rostest_util
 from diagnostic_msgs.msg import DiagnosticArray
 from rostest_util import new_domain, probe_node, spin_until, start
 from std_msgs.msg import Float64MultiArray
@@ -26,11 +27,7 @@ def mergeable_checkpoint(path):
 
 
 def call(node, ex, name):
-    cli = node.create_client(Trigger, name)
-    assert cli.wait_for_service(20), name
-    fut = cli.call_async(Trigger.Request())
-    assert spin_until(ex, fut.done, 30), name
-    return fut.result()
+    return rostest_util.call(node, ex, Trigger, name, Trigger.Request())
 
 
 def test_merge_save_snapshot_markers_and_diagnostics_carry_the_codebook(tmp_path):
