@@ -152,6 +152,11 @@ def _transition(node: Node, ex: object, pl: subprocess.Popen, tid: int) -> bool:
         if time.monotonic() > end or pl.poll() is not None:
             return False
         ex.spin_once(timeout_sec=0.05)
+    # let the server match this client's reply reader too: Fast DDS waits only 100 ms for it
+    # before it drops a reply (ros2/rmw_fastrtps#704)
+    settle_end = time.monotonic() + 0.5
+    while time.monotonic() < settle_end:
+        ex.spin_once(timeout_sec=0.05)
     req = ChangeState.Request()
     req.transition.id = tid
     fut = cli.call_async(req)

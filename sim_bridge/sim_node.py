@@ -64,6 +64,10 @@ class Sim(Node):
         self.cmd_wall = -1e9
         self.last_cmd_wall = time.monotonic()
         self.in_loop = False  # lock-step: a planner answered the last period
+        # lock-step: a planner has answered once. Until then the periods that pass (every
+        # idle_advance, as many as the planner takes to start: a matter of machine load) keep
+        # the robot's odometry sample, so they draw no noise and the run does not depend on them
+        self.answered = False
         self.late = 0  # lock-step periods advanced without the planner's command
         self.steps = 0
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
@@ -183,7 +187,7 @@ class Sim(Node):
         if self.s.stamped and abs(ros_io.stamp_to_s(msg.header.stamp) - self.t) > 1e-6:
             return  # a command for another tick (late or duplicate): not this step's
         self.last_cmd_wall = self.cmd_wall
-        self.in_loop = True
+        self.in_loop = self.answered = True
         if self.real is not None:
             self.real.command(self.cmd, self.t)
         self._advance()
@@ -209,7 +213,9 @@ class Sim(Node):
                 self.steps += 1
         self.tick += 1
         self.t = 1.0 + self.tick * self.dt
-        if self.real is not None and self.t >= self.odom_next - 1e-9:  # a new odometry sample
+        # a new odometry sample when due; before the planner's first answer the robot stands
+        # with the sample it has, and the first answered period takes the next one
+        if self.real is not None and self.answered and self.t >= self.odom_next - 1e-9:
             self.obs = self.real.observation(self._range_wanted())
             self.odom_next = self.t + (1.0 / self.s.odom_rate if self.s.odom_rate else 0.0)
         self._publish_truth(contact, moved)
