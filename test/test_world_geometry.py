@@ -271,15 +271,18 @@ def test_starts_are_drawn_from_the_seed_and_options_are_checked(room):
         )
 
 
-def bfs(w: MazeWorld, start) -> int:
+def bfs(w: MazeWorld, start, s: float = 1.0, blocked=None) -> int:
+    """Fewest moves of ``s`` to the goal, breadth first; a move is blocked by ``blocked(x, y,
+    dx, dy)``, by default the three rays cast here."""
+    blocked = blocked or (lambda x, y, dx, dy: three_rays(w.walls, 0.25, x, y, dx, dy))
     seen, q = {start}, deque([(start, 0)])
     while q:
         (x, y), d = q.popleft()
         if w.in_goal(x, y):
             return d
         for dx, dy in COMPASS:
-            nxt = (x + dx, y + dy)
-            if nxt not in seen and not three_rays(w.walls, 0.25, x, y, dx, dy):
+            nxt = (round(x + dx * s, 6), round(y + dy * s, 6))
+            if nxt not in seen and not blocked(x, y, dx * s, dy * s):
                 seen.add(nxt)
                 q.append((nxt, d + 1))
     return -1
@@ -600,22 +603,8 @@ def test_half_unit_moves_lattices_and_paths():
     assert w._lattice_in((0.0, 0.0, 50.0, 50.0)) == w.starts
     # breadth-first over half-unit moves from a corner to the goal's corner (5.25, 3.25):
     # 9 right and 5 up at least, around the wall's top
-    assert w.shortest_path((0.75, 0.75)) == bfs_step(w, (0.75, 0.75), 0.5)
+    assert w.shortest_path((0.75, 0.75)) == bfs(w, (0.75, 0.75), 0.5, w.blocked)
     w.close()
-
-
-def bfs_step(w: MazeWorld, start, s: float) -> int:
-    seen, q = {start}, deque([(start, 0)])
-    while q:
-        (x, y), d = q.popleft()
-        if w.in_goal(x, y):
-            return d
-        for dx, dy in COMPASS:
-            nxt = (round(x + dx * s, 6), round(y + dy * s, 6))
-            if nxt not in seen and not w.blocked(x, y, dx * s, dy * s):
-                seen.add(nxt)
-                q.append((nxt, d + 1))
-    return -1
 
 
 def test_an_occupancy_cell_centred_on_a_wall_edge_is_occupied():
