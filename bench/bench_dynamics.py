@@ -74,7 +74,9 @@ def planner_args(row: dict[str, float], rate: float, step_m: float) -> list[str]
 
 
 def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate: float,
-            out: Path, domain: int) -> dict[str, float]:  # fmt: skip
+            out: Path, domain: int, settle: float = 1.2) -> dict[str, float]:  # fmt: skip
+    """One row's run; ``settle``: wall seconds between the probe hearing both streams and the
+    planner's activation (at least 1.2: the sim counts its truth listeners once a second)."""
     cfg = run_config.load(task)
     step_m = cfg.task.step * cfg.task.unit
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -118,7 +120,7 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
         end = time.monotonic() + 20
         while ok and not all(s.get_publisher_count() for s in subs) and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-        time.sleep(1.2)  # the sim counts its truth listeners once a second
+        time.sleep(max(settle, 1.2))  # the sim counts its truth listeners once a second
         ok = ok and _transition(node, ex, pl, Transition.TRANSITION_ACTIVATE)
         if not ok:
             raise RuntimeError(f"the planner did not start: {(out / 'planner.log').read_text()}")

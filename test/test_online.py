@@ -4,6 +4,7 @@ clock, fake reset futures and poses fed by hand."""
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from tdavq_ros.training import run_config
 from tdavq_ros.training.online import STOP, OnlineSession
 from tdavq_ros.training.online_status import ERROR, OK, WARN, Hooks
 from tdavq_ros.training.settings import PlannerSettings
+from tdavq_ros.training.trainer import Phase
 from tdavq_ros.training.trial_log import read_metrics
 
 BOX = """
@@ -65,7 +67,9 @@ class Rig:
     """A session on the box task, a robot that moves one step per commanded action (a wall at
     the box's edges), and a log of what the session said."""
 
-    def __init__(self, tmp_path, reset="answer", lockstep=False, **settings) -> None:
+    def __init__(
+        self, tmp_path, reset="answer", lockstep=False, background=False, **settings
+    ) -> None:
         path = tmp_path / "box.yaml"
         path.write_text(BOX)
         self.cfg = run_config.load(path)
@@ -90,7 +94,7 @@ class Rig:
             cancel_reset=self.cancelled.append,
             hooks=hooks,
             wall=self.wall,
-            background=False,
+            background=background,
         )
         self.pos = np.array([1.25, 1.25])
         self.stamp = 1.0
@@ -328,6 +332,61 @@ def test_lock_step_starts_the_next_trial_on_the_reset_observation_whichever_come
         assert stamp == t_reset
     assert v != STOP and len(starts) == 2
     np.testing.assert_array_equal(starts[1], after)
+
+
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_a_trial_starts_after_the_last_one_is_on_disk_and_lock_step_waits_for_it(
+    tmp_path, lockstep
+):
+    """The writer of the ended trial is held at a gate when the reset's observation comes.
+    Real time: the robot stands (STOP) until the write is done. Lock-step: that period starts
+    the trial, once the write is done (the sim waits for the answer), so the run does not
+    depend on how long the disk takes."""
+    r = Rig(tmp_path, reset="hang", lockstep=lockstep, background=True)
+    gate, held = threading.Event(), threading.Event()
+    saver = r.session.trainer.saver
+    sync = saver.before_write
+
+    def slow_disk():
+        held.set()
+        assert gate.wait(10.0)
+        sync()
+
+    r.session.activate()
+    t = 1.0
+    while not r.calls:  # the first trial: its first write is not held yet
+        t += 0.01
+        v = r.session.on_input("pose", "map", r.pos, t, t)
+        v = r.session.tick(t) if not lockstep else v
+        r.move(v)
+    saver.flush()
+    saver.before_write = slow_disk
+    r.calls[0].answer(True)
+    r.session.reset_answered(r.calls[0])
+    r.calls.clear()
+    while not r.calls:  # the second trial ends; its write is held
+        t += 0.01
+        v = r.session.on_input("pose", "map", r.pos, t, t)
+        v = r.session.tick(t) if not lockstep else v
+        r.move(v)
+    assert held.wait(5.0) and saver.busy
+    r.calls[0].answer(True)
+    r.session.reset_answered(r.calls[0])
+    t += 0.01  # the reset's observation, a new period
+    if lockstep:
+        threading.Timer(0.2, gate.set).start()
+        v = r.session.on_input("pose", "map", r.pos, t, t)
+        assert v is not None and v != STOP  # this period starts trial 3
+        assert saver.saved_trial == 2 and r.session.trainer.phase is Phase.RUNNING
+    else:
+        r.session.on_input("pose", "map", r.pos, t, t)
+        assert r.session.tick(t) == STOP and r.session.trainer.phase is Phase.WAITING
+        gate.set()
+        saver.flush()
+        t += 0.01
+        r.session.on_input("pose", "map", r.pos, t, t)
+        assert r.session.tick(t) != STOP and r.session.trainer.phase is Phase.RUNNING
+        assert saver.saved_trial == 2
 
 
 def test_a_failing_decision_stops_the_robot_is_retried_on_each_pose_and_recovers(tmp_path):

@@ -74,3 +74,25 @@ def test_moves_in_free_space_are_not_read_as_bumps_and_walls_are(runs, row):
     r = runs[row]
     assert r["false100"] <= 2.0, (row, r)
     assert r["bumps100"] > 2.0, (row, r)  # not a detector that never fires
+
+
+def test_a_noisy_lock_step_run_does_not_depend_on_wall_clock_time(tmp_path):
+    """Two runs of the noisy base side by side, one activated 2 s later (the sim advances idle
+    periods meanwhile) and writing no checkpoint between trials (its trials never wait for the
+    disk): the same trial log, row for row. Lock-step leaves nothing to the machine's load."""
+    task = tmp_path / "room.yaml"
+    task.write_text(ROOM)
+    sim_row, _ = ROWS["noise 1%"]
+
+    def one(variant: tuple[str, dict, float]) -> list[str]:
+        name, pl_row, settle = variant
+        out = tmp_path / name
+        out.mkdir()
+        run_row(str(task), 40, 0, sim_row, pl_row, 10.0, out, new_domain(), settle)
+        return (out / "ck.trials.csv").read_text().splitlines()
+
+    variants = [("now", {"save_every": 1}, 1.2), ("later", {"save_every": 0}, 3.2)]
+    with ThreadPoolExecutor(2) as pool:
+        a, b = pool.map(one, variants)
+    assert len(a) == len(b) == 41
+    assert a == b

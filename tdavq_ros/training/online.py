@@ -177,15 +177,20 @@ class OnlineSession:
 
     def _ready(self) -> bool:
         """A trial may start: a complete observation newer than the reset, the last trial on
-        disk (its write is off the control path and the robot is still between trials, so a
-        kill loses at most the running trial)."""
-        if not all(k in self.latest for k in self.task.needs) or self.trainer.saver.busy:
+        disk (so a kill loses at most the running trial).
+
+        Real time: the write is off the control path; while it lasts the robot stands between
+        trials and the next tick looks again. Lock-step: the trial starts on this period and
+        the trainer waits for the write (the sim's clock waits for the answer). Standing a
+        period instead made the run depend on how long the disk took: in a realistic sim
+        each period draws odometry noise, so one more period shifted the noise stream."""
+        if not all(k in self.latest for k in self.task.needs):
             return False
         if self.lockstep:
             # the first observation of a period after the one that ended the last trial (the
             # sim's reset opens a new period), whichever of the reset's answer and it came first
             return self.last_tick > self.reset_mark
-        return self.seq > self.need_seq
+        return self.seq > self.need_seq and not self.trainer.saver.busy
 
     def _decide(self, outcome: str | None, now: float) -> tuple[float, float]:
         """The learner takes the ended move's outcome (None: a trial starts) with the latest
