@@ -226,3 +226,42 @@ def test_a_moves_speed_is_the_least_squares_slope_of_its_window_and_progress_its
     assert ramped((3.0, 4.0), (0.0, 0.0), 0.1, 0.0) == (3.0, 4.0)
     assert ramped((0.3, 0.4), (0.0, 0.0), 0.1, 10.0) == (0.3, 0.4)  # within reach: exactly
     assert ramped((3.0, 4.0), (1.0, 1.0), -1.0, 10.0) == (1.0, 1.0)  # no time: no change
+
+
+@pytest.mark.parametrize(
+    "ends", [[], [1.0], [1.0, 1.5], [0.0, 0.0, 2.0], [0.0, 2.0, 2.0], [3.0, 1.0, 2.0]]
+)
+def test_the_decision_rate_is_the_count_over_the_span_of_the_last_ends(ends):
+    """(n - 1) / (last - first) over the ends kept, 0 with fewer than two or no time between
+    the first and the last (whatever lies between them)."""
+    from tdavq_ros.training.motion import Motion
+
+    m = Motion(limits(), [(1.0, 0.0)])
+    for t in ends:
+        m.start(0, np.zeros(2), t)
+        m.ended(REACHED, t, trial=1)
+    span = ends[-1] - ends[0] if len(ends) >= 2 else 0.0
+    want = (len(ends) - 1) / span if span > 0 else 0.0
+    assert m.rate() == pytest.approx(want)
+
+
+def test_stop_drops_the_move_and_a_held_outcome_and_the_next_move_ramps_from_rest():
+    """``stop``: no move, nothing held, the last command zero (a next move's first command is
+    ramped from rest, at most accel * dt); ``hold``: stand still, keep the outcome, keep the
+    move (its outcome is taken on the next pose)."""
+    from tdavq_ros.training.motion import STOP, Motion
+
+    lim = limits(accel=1000.0)  # 10 m/s per period: full speed (50 m/s) after 5 periods
+    m = Motion(lim, [(1.0, 0.0)])
+    m.start(0, np.zeros(2), 0.0)
+    for k in range(1, 10):  # ramp up to full speed
+        v = m.command(k * T)
+    assert v == pytest.approx((lim.speed, 0.0))
+    assert m.hold(BLOCKED) == STOP and m.held == BLOCKED and m.move is not None
+    assert m.v == STOP
+    m.start(0, np.zeros(2), 2.0)
+    m.hold(TIMEOUT)
+    assert m.stop() == STOP
+    assert m.move is None and m.held is None and m.v == STOP
+    v = m.start(0, np.zeros(2), 2.0 + T)  # T after the stop: accel * T from rest
+    assert math.hypot(*v) == pytest.approx(1000.0 * T)

@@ -11,6 +11,7 @@ import pytest
 
 from tdavq_ros.core import load
 from tdavq_ros.training import run_config
+from tdavq_ros.training.motion import MoveLimits
 from tdavq_ros.training.online import STOP, OnlineSession
 from tdavq_ros.training.online_status import ERROR, OK, WARN, Hooks
 from tdavq_ros.training.settings import PlannerSettings
@@ -628,3 +629,245 @@ def test_the_reset_and_operator_messages_word_for_word(tmp_path):
         f"trial {len(o.trials)} ended: waiting for a person to put the robot back and call "
         "~/continue"
     )
+
+
+# -- edges the training mutation run named ------------------------------------------------------
+
+
+def _peg_session(tmp_path, lockstep=True):
+    cfg = run_config.load("peg_in_hole")
+    s = PlannerSettings(save_path=str(tmp_path / "peg.npz"), control_rate=10.0)
+    return OnlineSession(cfg, s, lockstep=lockstep, call_reset=lambda: None,
+                         cancel_reset=lambda f: None, background=False)  # fmt: skip
+
+
+def test_lock_step_ticks_only_once_every_needed_input_of_the_period_has_come(tmp_path):
+    """The peg needs pose and wrench: a period's pose alone (its wrench still the last
+    period's) is no tick; the tick is the second of the two to arrive, whichever it is."""
+    s = _peg_session(tmp_path)
+    s.activate()
+    pose, wrench = np.array([0.16, 0.01]), np.zeros(3)
+    assert s.on_input("pose", "map", pose, 1.0, 1.0) is None  # no wrench yet
+    assert s.on_input("wrench", "map", wrench, 1.0, 1.0) is not None  # complete: the tick
+    assert s.on_input("pose", "map", pose, 1.1, 1.1) is None  # wrench of 1.0 only
+    assert s.on_input("wrench", "map", wrench, 1.1, 1.1) is not None
+    assert s.on_input("wrench", "map", wrench, 1.2, 1.2) is None  # pose of 1.1 only
+    assert s.on_input("pose", "map", pose, 1.2, 1.2) is not None
+    assert s.seq == 3 and s.last_tick == 1.2
+
+
+def test_lock_step_moves_are_timed_by_the_observations_stamp_not_the_callers_clock(tmp_path):
+    """In lock-step the planner's clock (``now``) may lag the period's stamp; a move starts
+    and ends at the stamps of the observations it was decided and judged on."""
+    r = Rig(tmp_path, lockstep=True)
+    r.session.activate()
+    stamps = []
+    for k in range(1, 12):
+        t = 1.0 + 0.01 * k
+        stamps.append(t)
+        v = r.session.on_input("pose", "map", r.pos, t, t - 0.004)  # the clock 4 ms behind
+        r.move(v)
+    assert r.decisions, "no move ended"
+    for d in r.decisions:
+        assert d.t_start in stamps and d.t_end in stamps, d
+
+
+def test_silence_is_strictly_longer_than_input_timeout_and_a_new_driver_may_restart_its_clock(
+    tmp_path,
+):
+    """Silent only past ``input_timeout`` (0.5 s; exactly 0.5 s is not silent); the warning
+    names the input and the trial aborted; between trials a silent input stops the robot and
+    starts no trial; afterwards the gate accepts a pose stamped before the last one (a
+    restarted driver's clock)."""
+    r = Rig(tmp_path)
+    r.session.activate()
+    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
+        r.step()
+    r.wall.t = r.session.heard["pose"] + 0.5
+    assert r.session.check_silence() is False
+    r.wall.t += 1e-6
+    trial = r.session.agent.trial + 1
+    assert r.session.check_silence() is True
+    assert f"input silent for 0.5 s (pose): robot stopped, trial {trial} aborted" in r.logs
+    # the abort's reset is answered; a pose arrives, then silence: no trial starts on it
+    for f in r.calls:
+        r.session.trials.reset_answered(f)
+    assert r.session.trainer.phase is Phase.WAITING
+    old = r.stamp
+    r.stamp -= 5.0  # a driver restarted with its clock behind: not "order"
+    r.pose()
+    assert r.session.gate.rejected["order"] == 0 and r.session.latest["pose"] is not None
+    r.wall.t += 0.6
+    assert r.session.tick(old) == STOP and r.session.trainer.phase is Phase.WAITING
+
+
+def test_lock_step_a_tick_clears_the_silence_a_watchdog_found(tmp_path):
+    r = Rig(tmp_path, lockstep=True)
+    r.session.activate()
+    r.pose()
+    r.wall.t += 0.6
+    assert r.session.check_silence() and r.session.silent == ["pose"]
+    assert level(r.session, "inputs") == WARN
+    r.pose()  # the next period (its answer waits for the abort's reset)
+    assert r.session.silent == [] and level(r.session, "inputs") == OK
+
+
+def test_a_reset_answer_publishes_only_the_period_that_waited_for_it(tmp_path):
+    """Real time never has a waiting period: an answer publishes nothing. Lock-step: a failed
+    reset (retried) publishes nothing yet; the successful one answers the waiting period with
+    its stamp."""
+    r = Rig(tmp_path, reset="hang")
+    r.session.activate()
+    while not r.calls:
+        r.step()
+    r.calls[0].answer(True)
+    assert r.session.reset_answered(r.calls[0]) is None  # real time: nothing waits
+    (tmp_path / "l").mkdir()
+    ls = Rig(tmp_path / "l", reset="hang", lockstep=True)
+    ls.session.activate()
+    t = 1.0
+    while not ls.calls:
+        t += 0.01
+        ls.move(ls.session.on_input("pose", "map", ls.pos, t, t))
+    ls.calls[0].answer(False, "motor fault")
+    assert ls.session.reset_answered(ls.calls[0]) is None  # still resetting: the period waits
+    assert ls.session.pending == t
+    ls.wall.t += 60.0
+    ls.session.trials.poll_reset()  # the back-off over: called again
+    assert len(ls.calls) == 2
+    ls.calls[1].answer(True)
+    v, stamp = ls.session.reset_answered(ls.calls[1])
+    assert stamp == t and v == STOP and ls.session.pending is None
+
+
+def test_setting_max_trials_to_0_means_the_task_files_trials_and_motion_limits_keep_the_period(
+    tmp_path,
+):
+    r = Rig(tmp_path)
+    s = r.session
+    s.apply("max_trials", 0)
+    assert s.trainer.budget == r.cfg.trials == 1000
+    s.apply("stall_time", 0.0)  # automatic: a multiple of one move at one step per period
+    want = MoveLimits.of(s.s, s.step_m, 0.01)
+    assert s.motion.limits == want and s.motion.limits.speed == pytest.approx(0.5 / 0.01)
+
+
+def test_the_statuses_carry_the_target_rate_the_phase_and_the_failing_callback(tmp_path):
+    r = Rig(tmp_path)
+    st = {x.name: x for x in r.session.statuses()}
+    assert st["control loop"].values["target_rate"] == 100.0
+    assert (st["reset"].level, st["reset"].message) == (OK, "waiting")
+    r.session.fault("on_pose", ValueError("boom"))
+    assert r.logs[-1] == "callback failed (1 so far), robot stopped: on_pose: ValueError: boom"
+
+
+def _progress(trial, end, results, cells, eps, merged=0):
+    """The progress line, computed here from the trial results."""
+    recent = results[-100:]
+    ok = sum(x.success for x in recent) / len(recent)
+    tail = f", merged away {merged} cells" if merged else ""
+    return (f"trial {trial} ({end}): success over last {len(recent)} {ok:.0%}, {cells} cells, "
+            f"eps {eps:.2f}{tail}")  # fmt: skip
+
+
+def test_progress_is_logged_every_100_trials_and_at_each_merge_and_abort_word_for_word(tmp_path):
+    r = Rig(tmp_path)
+    s = r.session
+    lines = []
+    s.hooks.info = lines.append
+    s.activate()
+    while len(r.trials) < 101:
+        r.step()
+    tr = s.trainer
+    got = [m for m in lines if m.startswith("trial ")]
+    assert got == [_progress(100, r.trials[99].end, tr.results[:100], r.trials[99].cells, 0.2)]
+    s.apply("run.merge_every", 1)
+    s.apply("learner.rho", 1e9)  # every pair merges: the next trial's end merges cells away
+    lines.clear()
+    while len(r.trials) < 102:
+        r.step()
+    res = r.trials[101]
+    assert res.merged > 0
+    want = _progress(102, res.end, tr.results, res.cells, 0.2, res.merged)
+    assert [m for m in lines if m.startswith("trial ")] == [want]
+    s.apply("run.merge_every", 0)
+    while not (tr.phase.value == "running" and s.agent.trial_steps >= 1):
+        r.step()
+    lines.clear()
+    r.wall.t += 0.6  # silent: trial 103 aborted
+    s.tick(r.stamp)
+    res = r.trials[102]
+    assert res.end == "aborted" and len(tr.results) == 103
+    assert [m for m in lines if m.startswith("trial ")] == [
+        _progress(103, "aborted", tr.results, res.cells, 0.2)
+    ]
+
+
+def test_the_operator_merge_and_save_answers_word_for_word(tmp_path):
+    r = Rig(tmp_path, reset_mode="operator")
+    s = r.session
+    s.activate()
+    assert s.trials.operator_continue() == (
+        False, "not waiting for a person (phase waiting, reset_mode operator)"
+    )  # fmt: skip
+    r.step()
+    cells = s.agent.n_cells
+    assert s.trials.operator_continue() == (
+        False, "not waiting for a person (phase running, reset_mode operator)"
+    )  # fmt: skip
+    assert s.trials.merge_request() == (
+        True, f"merge at the end of trial 1 ({cells} cells now; the result is logged)"
+    )  # fmt: skip
+
+
+def test_a_save_logs_info_when_written_and_error_when_the_disk_fails_or_hangs(
+    tmp_path, monkeypatch
+):
+    from tdavq_ros.training import autosave, trial_cycle
+
+    r = Rig(tmp_path)
+    s = r.session
+    info, error = [], []
+    s.hooks.info, s.hooks.error = info.append, error.append
+    ok, msg = s.trials.save_request()
+    assert ok and info == [f"~/save: {msg}"] and not error
+
+    def full(arrays, path):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(autosave, "write", full)
+    ok, msg = s.trials.save_request()
+    assert (ok, msg) == (False, "save failed: OSError: disk full")
+    assert error[-1] == "~/save: save failed: OSError: disk full" and len(info) == 1
+    monkeypatch.undo()
+    # a write that never ends: after SAVE_WAIT the answer says so, never "saved"
+    (tmp_path / "bg").mkdir()
+    r = Rig(tmp_path / "bg", background=True)
+    gate = threading.Event()
+    saver = r.session.trainer.saver
+    saver.before_write = lambda: gate.wait(10.0)
+    monkeypatch.setattr(trial_cycle, "SAVE_WAIT", 0.2)
+    ok, msg = r.session.trials.save_request()
+    gate.set()
+    assert (ok, msg) == (False, "save failed: the write did not end within 0.2 s")
+    saver.flush()
+
+
+def test_finish_writes_every_finished_trial_aborts_the_open_one_and_is_done_once(tmp_path):
+    """With no autosave (save_every 0) nothing is on disk during the run; ``finish`` aborts the
+    open trial, writes the checkpoint and the log, and ignores what comes after it."""
+    r = Rig(tmp_path, save_every=0)
+    s = r.session
+    s.activate()
+    while len(r.trials) < 3:
+        r.step()
+    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
+        r.step()
+    assert not (tmp_path / "run.npz").exists()
+    s.finish()
+    ck = load(tmp_path / "run.npz")
+    log = read_metrics(tmp_path / "run.trials.csv")
+    assert ck.trial == 4 == len(log["trial"]) and log["trial"][-1] == 4
+    assert len(r.trials) == 3  # the abort at the end is not reported as a trial of the run
+    s.finish()  # again: nothing more
+    assert load(tmp_path / "run.npz").trial == 4

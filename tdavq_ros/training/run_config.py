@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from tdavq_ros.core import TDAVQ, GridLearner, LearnerConfig
-from tdavq_ros.core.schema import Spec, build, check, params, setting, specs
+from tdavq_ros.core.schema import build, check, setting, specs
 from tdavq_ros.core.tiles import TileParams
 from tdavq_ros.training.settings import PlannerSettings
 from tdavq_ros.training.tasks import Task, TaskParams
@@ -139,15 +139,6 @@ GROUPS: dict[str, tuple[type, ...]] = {
     "grid": (GridParams,),
     "tiles": (TileParams,),
 }
-
-
-def file_settings() -> dict[str, tuple[Any, Spec]]:
-    """Every task-file setting by its dotted name -> (field, spec), in declaration order."""
-    out: dict[str, tuple[Any, Spec]] = {}
-    for group, classes in GROUPS.items():
-        for cls in classes:
-            out.update({f"{group}.{n}": fs for n, fs in params(cls).items()})
-    return out
 
 
 @dataclass

@@ -19,6 +19,9 @@ from .settings import PlannerSettings
 from .trainer import Phase, Trainer
 from .trial_log import TrialResult
 
+#: s a ``~/save`` waits for its write before it answers that the save failed
+SAVE_WAIT = 10.0
+
 
 class TrialCycle:
     def __init__(
@@ -165,14 +168,13 @@ class TrialCycle:
         tr, saver = self.trainer, self.trainer.saver
         try:
             tr.save_now()
-            saver.flush(10.0)
-            ok = not saver.last_error
             a = tr.agent
-            msg = (
-                f"saved {saver.path} at trial {a.trial} ({a.n_cells} cells)"
-                if ok
-                else f"save failed: {saver.last_error}"
-            )
+            if not saver.flush(SAVE_WAIT):  # a hung disk: say so rather than "saved"
+                ok, msg = False, f"save failed: the write did not end within {SAVE_WAIT:g} s"
+            elif saver.last_error:
+                ok, msg = False, f"save failed: {saver.last_error}"
+            else:
+                ok, msg = True, f"saved {saver.path} at trial {a.trial} ({a.n_cells} cells)"
         except Exception as e:  # a save that cannot even be snapshotted
             ok, msg = False, f"save failed: {type(e).__name__}: {e}"
         for done in self.pending_saves:
