@@ -776,9 +776,13 @@ def test_progress_is_logged_every_100_trials_and_at_each_merge_and_abort_word_fo
     lines = []
     s.hooks.info = lines.append
     s.activate()
+    tr = s.trainer
+    while len(r.trials) < 99:
+        r.step()
+    for k in range(0, 99, 3):  # the box's trials never succeed: mark a third as successes
+        tr.results[k].success = True
     while len(r.trials) < 101:
         r.step()
-    tr = s.trainer
     got = [m for m in lines if m.startswith("trial ")]
     assert got == [_progress(100, r.trials[99].end, tr.results[:100], r.trials[99].cells, 0.2)]
     s.apply("run.merge_every", 1)
@@ -871,3 +875,63 @@ def test_finish_writes_every_finished_trial_aborts_the_open_one_and_is_done_once
     assert len(r.trials) == 3  # the abort at the end is not reported as a trial of the run
     s.finish()  # again: nothing more
     assert load(tmp_path / "run.npz").trial == 4
+    # autosaved after every trial: the open trial is dropped, the files keep the finished ones
+    (tmp_path / "every").mkdir()
+    r = Rig(tmp_path / "every")
+    r.session.activate()
+    while len(r.trials) < 3:
+        r.step()
+    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
+        r.step()
+    r.session.finish()
+    log = read_metrics(tmp_path / "every" / "run.trials.csv")
+    assert load(tmp_path / "every" / "run.npz").trial == 3 == len(log["trial"])
+
+
+def test_a_refused_decision_keeps_its_outcome_for_the_next_pose_wherever_the_robot_is(tmp_path):
+    """The learner refuses the state that ends a reached move: the robot stands and the
+    outcome is held; the next pose gets it (blocked False) even though the robot has been
+    pushed back to where the move began, where the move itself would not count as reached."""
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
+        r.step()
+    real, seen = s.trainer.observe, []
+
+    def once(obs, blocked=None):
+        seen.append(blocked)
+        if len(seen) == 1:
+            raise ValueError("refused")
+        return real(obs, blocked)
+
+    s.trainer.observe = once
+    start = s.motion.move
+    x0 = np.array([start.x0, start.y0])
+    v = STOP
+    while not seen:  # the move runs until it ends and the learner is asked (and refuses)
+        v = r.step()
+    assert v == STOP and s.motion.held == "reached" and s.gate.rejected["learner"] == 1
+    v = r.session.on_input("pose", "map", x0, r.stamp + 0.01, r.stamp + 0.01)
+    v = s.tick(r.stamp + 0.01)
+    assert seen == [False, False] and s.motion.held is None
+
+
+def test_a_contact_force_against_the_move_ends_it_blocked_in_the_session(tmp_path):
+    """Peg, ``contact_force`` 1 N: a wrench of 10 N against the move's direction ends the move
+    blocked on that period's observation; the learner is told it was blocked."""
+    cfg = run_config.load("peg_in_hole")
+    s = PlannerSettings(save_path=str(tmp_path / "peg.npz"), control_rate=10.0,
+                        contact_force=1.0)  # fmt: skip
+    got = []
+    sess = OnlineSession(cfg, s, lockstep=True, call_reset=lambda: None,
+                         cancel_reset=lambda f: None, background=False,
+                         hooks=Hooks(decision=got.append))  # fmt: skip
+    sess.activate()
+    pose = np.array([0.16, 0.01])
+    sess.on_input("pose", "map", pose, 1.0, 1.0)
+    assert sess.on_input("wrench", "map", np.zeros(3), 1.0, 1.0) is not None  # trial 1 starts
+    dx, dy = sess.motion.move.dx, sess.motion.move.dy
+    sess.on_input("pose", "map", pose, 1.1, 1.1)
+    sess.on_input("wrench", "map", np.array([-10.0 * dx, -10.0 * dy, 0.0]), 1.1, 1.1)
+    assert [d.outcome for d in got] == ["blocked"] and got[0].t_end == 1.1
