@@ -265,3 +265,140 @@ def test_stop_drops_the_move_and_a_held_outcome_and_the_next_move_ramps_from_res
     assert m.move is None and m.held is None and m.v == STOP
     v = m.start(0, np.zeros(2), 2.0 + T)  # T after the stop: accel * T from rest
     assert math.hypot(*v) == pytest.approx(1000.0 * T)
+
+
+# -- a move's edges, each at its exact value (the training mutation run's survivors) ------------
+
+
+def test_a_move_is_reached_at_exactly_reach_of_a_step():
+    lim = limits()  # reach 0.9
+    east = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+    assert east.observe((0.9 * STEP - 1e-6, 0.0), T) is None
+    east = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+    assert east.observe((0.9 * STEP, 0.0), T) == REACHED  # 0.45 / 0.5 is 0.9 exactly
+
+
+def test_a_contact_force_blocks_only_past_its_limit_and_only_against_the_move():
+    """East (dy = 0) at ``contact_force`` 0.5 N: Fx = -0.5 N (at the limit) goes on, -0.5 N
+    less a hair blocks; Fy of any size is across the move; +Fx is with it."""
+    lim = limits(contact_force=0.5)
+    cases = [((-0.5, 0.0), None), ((-0.5 - 1e-9, 0.0), BLOCKED), ((-0.75, 0.0), BLOCKED),
+             ((0.0, -9.0), None), ((0.0, 9.0), None), ((9.0, 0.0), None)]  # fmt: skip
+    for (fx, fy), want in cases:
+        m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+        assert m.observe((0.01, 0.0), T, (fx, fy, 0.0)) == want, (fx, fy)
+
+
+def test_stall_and_timeout_are_judged_from_exactly_their_time_on():
+    """At ``rel`` = stall_time (1 - eps) a robot that has not moved is blocked, a hair before
+    not yet; at step_timeout (1 - eps) a crawling move times out, a hair before not yet."""
+    eps = 1e-9
+    lim = limits(stall_time=0.25, step_timeout=2.0)
+    at = 0.25 * (1.0 - eps)
+    m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+    assert m.observe((0.0, 0.0), at - 1e-6) is None
+    assert m.observe((0.0, 0.0), at) == BLOCKED
+    m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+    assert m.timed_out(2.0 * (1.0 - eps) - 1e-6) is None
+    assert m.timed_out(2.0 * (1.0 - eps)) == TIMEOUT
+
+
+def test_a_move_is_blocked_below_min_progress_over_stall_time_not_at_it():
+    """The fitted speed times stall_time against min_progress * step: 0.25 s, 0.1 * 0.5 m;
+    poses at a constant speed of exactly 0.2 m/s (0.05 m over 0.25 s) are not blocked, slower
+    ones are. Times and positions are binary fractions, so the fit is exact."""
+    lim = limits(stall_time=0.25, step_timeout=100.0, min_progress=0.1)
+    for speed, want in ((0.2, None), (0.1875, BLOCKED)):
+        m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, lim)
+        out = None
+        for k in range(1, 9):  # every 1/32 s up to 0.25 s
+            t = k / 32
+            out = m.observe((speed * t, 0.0), t)
+        assert out == want, speed
+        assert m.speed() == pytest.approx(speed, abs=1e-12)
+
+
+def test_poses_at_one_instant_give_no_speed():
+    m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=1.0, step_timeout=100.0))
+    m2 = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=1.0, step_timeout=100.0))
+    assert m.speed() is None  # one pose (the start)
+    m._win.clear()
+    m._sums, m._sty = [0.0] * 6, 0.0
+    for _ in range(3):  # three poses all at t = 0: den = 0, no slope
+        m._add(0.0, 0.1, 0.0)
+    assert m.speed() is None
+    m2.observe((0.001, 0.0), 0.001)  # two poses 1 ms apart: a speed of 1 m/s
+    assert m2.speed() == pytest.approx(1.0)
+
+
+def test_the_ramp_at_small_accelerations_and_on_both_axes():
+    assert ramped((1.0, 0.0), (0.0, 0.0), 0.1, 0.5) == pytest.approx((0.05, 0.0))
+    assert ramped((0.0, -1.0), (0.0, 1.0), 0.25, 2.0) == pytest.approx((0.0, 0.5))
+    assert ramped((0.0, 0.5), (0.0, 0.0), 0.25, 2.0) == (0.0, 0.5)  # gap = room: there
+
+
+def test_a_new_motion_commands_from_rest_with_its_clock_at_zero():
+    """The first command ramps from zero velocity over the time since t = 0."""
+    from tdavq_ros.training.motion import Motion
+
+    m = Motion(limits(accel=10.0), [(1.0, 0.0)])
+    v = m.start(0, np.zeros(2), 1.0)  # 1 s since t = 0: 10 m/s of the 50
+    assert v == pytest.approx((10.0, 0.0))
+
+
+def test_a_decision_reports_its_move_start_end_action_outcome_progress_and_trial():
+    from tdavq_ros.training.motion import Decision, Motion
+
+    got = []
+    m = Motion(limits(), [(0.0, 1.0), (1.0, 0.0)], got.append)
+    m.start(1, np.array([1.0, 2.0]), 3.0)
+    m.move.observe((1.25, 2.0), 3.01)  # half a step east
+    m.ended(BLOCKED, 3.02, trial=7)
+    assert got == [Decision(3.0, 3.02, 1, BLOCKED, 0.5, 7)]
+    m.start(0, np.array([1.0, 2.0]), 4.0)
+    m.ended(TIMEOUT, 6.0, trial=7)  # ended without a pose: no progress
+    assert got[-1] == Decision(4.0, 6.0, 0, TIMEOUT, 0.0, 7)
+
+
+def test_the_rate_is_over_the_last_100_ends_only():
+    from tdavq_ros.training.motion import Motion
+
+    m = Motion(limits(), [(1.0, 0.0)])
+    ends = [0.001 * k * k for k in range(150)]  # gaps that grow: the window matters
+    for t in ends:
+        m.start(0, np.zeros(2), t)
+        m.ended(REACHED, t, trial=1)
+    last = ends[-100:]
+    assert m.rate() == pytest.approx(99 / (last[-1] - last[0]))
+
+
+def _window(times):
+    """A move whose stall window holds exactly these (time, x = time) samples."""
+    m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=100.0, step_timeout=1e3))
+    m._win.clear()
+    m._sums, m._sty = [0.0] * 6, 0.0
+    for t in times:
+        m._add(t, t, 0.0)
+    return m
+
+
+@pytest.mark.parametrize(
+    "times, has_speed",
+    [
+        ((0.0, 5.5e-5), True),  # den = h^2 = 3.0e-9 > 1e-9 * 1 * 2
+        ((0.0, 3.5e-5), False),  # 1.2e-9 <= 2e-9: too close to tell a slope
+        ((10.0, 10.001), True),  # den 1e-6 > 1e-9 * stt (200) * 2 = 4e-7
+        ((10.0, 10.0001), False),  # 1e-8 <= 4e-7: the guard scales with the times' size
+    ],
+)
+def test_a_window_too_narrow_for_a_slope_gives_no_speed(times, has_speed):
+    """The least-squares denominator n stt - st^2 against 1e-9 max(stt, 1) n: below it the
+    fit is cancellation noise (the guard is relative to the times' magnitude)."""
+    m = _window(times)
+    n = len(times)
+    stt, st = sum(t * t for t in times), sum(times)
+    assert (n * stt - st * st > 1e-9 * max(stt, 1.0) * n) == has_speed  # the case is as named
+    v = m.speed()
+    assert (v is not None) == has_speed
+    if has_speed:
+        assert v == pytest.approx(1.0, rel=1e-3)

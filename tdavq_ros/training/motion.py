@@ -85,7 +85,6 @@ class Move:
         self.x0, self.y0 = float(pose[0]), float(pose[1])
         self.t0 = t
         self.progress = 0.0  # steps along the direction, at the last pose
-        self.outcome: str | None = None
         # poses of the stall window (times relative to t0, positions to the start) and their
         # running least-squares sums: constant work per pose, however many poses a window has
         self._win: deque[tuple[float, float, float]] = deque()
@@ -134,29 +133,25 @@ class Move:
         rel = t - self.t0
         self.progress = (x * self.dx + y * self.dy) / lim.step
         if self.progress >= lim.reach:
-            return self._end(REACHED)
+            return REACHED
         if lim.contact_force > 0.0 and wrench is not None:
             against = -(float(wrench[0]) * self.dx + float(wrench[1]) * self.dy)
             if against > lim.contact_force:
-                return self._end(BLOCKED)
+                return BLOCKED
         self._add(rel, x, y)
         while self._win and self._win[0][0] < rel - lim.stall_time - _EPS:
             self._drop()
         if rel >= lim.stall_time * (1.0 - _EPS):
             v = self.speed()
             if v is not None and v * lim.stall_time < lim.min_progress * lim.step:
-                return self._end(BLOCKED)
+                return BLOCKED
         return self.timed_out(t)
 
     def timed_out(self, t: float) -> str | None:
         """TIMEOUT once ``step_timeout`` has passed (checked on ticks without a pose too)."""
         if t - self.t0 >= self.lim.step_timeout * (1.0 - _EPS):
-            return self._end(TIMEOUT)
+            return TIMEOUT
         return None
-
-    def _end(self, outcome: str) -> str:
-        self.outcome = outcome
-        return outcome
 
     def target(self) -> tuple[float, float]:
         """The velocity this move commands (m/s): its direction at the speed."""
