@@ -935,3 +935,134 @@ def test_a_contact_force_against_the_move_ends_it_blocked_in_the_session(tmp_pat
     sess.on_input("pose", "map", pose, 1.1, 1.1)
     sess.on_input("wrench", "map", np.array([-10.0 * dx, -10.0 * dy, 0.0]), 1.1, 1.1)
     assert [d.outcome for d in got] == ["blocked"] and got[0].t_end == 1.1
+
+
+def test_a_session_writes_in_the_background_by_default_and_reports_a_failing_write(
+    tmp_path, monkeypatch
+):
+    from tdavq_ros.training import autosave
+
+    errors = []
+    cfg = run_config.load(_box(tmp_path))
+    s = OnlineSession(cfg, PlannerSettings(save_path=str(tmp_path / "b.npz")), lockstep=False,
+                      call_reset=lambda: None, cancel_reset=lambda f: None,
+                      hooks=Hooks(error=errors.append))  # fmt: skip
+    saver = s.trainer.saver
+    assert saver.background and saver._thread is not None and saver._thread.name == "tdavq-autosave"
+    assert saver._thread.daemon  # a run that never closes it still lets the process exit
+
+    def full(arrays, path):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(autosave, "write", full)
+    saver.save(s.agent)
+    saver.flush()
+    assert errors == [f"checkpoint {tmp_path / 'b.npz'} not written (trial 0): disk full"]
+    saver.close()
+
+
+def _box(tmp_path):
+    p = tmp_path / "box.yaml"
+    p.write_text(BOX)
+    return p
+
+
+def test_nothing_moves_before_activation_and_the_first_pose_after_it_starts_a_trial(tmp_path):
+    r = Rig(tmp_path)
+    assert r.session.tick(r.stamp) is None  # inactive: nothing published
+    (tmp_path / "l").mkdir()
+    ls = Rig(tmp_path / "l", lockstep=True)
+    assert ls.pose() is None and ls.session.trainer.phase is Phase.WAITING
+    r.session.activate()
+    r.pose()
+    assert r.session.tick(r.stamp) != STOP  # the first pose after activation: trial 1 moves
+    assert r.session.trainer.phase is Phase.RUNNING
+
+
+def test_real_time_a_trial_starts_only_on_a_pose_newer_than_the_reset(tmp_path):
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    while not r.trials:
+        r.step()
+    assert s.trainer.phase is Phase.WAITING  # the reset has answered (the rig answers at once)
+    assert s.tick(r.stamp) == STOP  # no new pose since the reset: the old one is pre-reset
+    assert s.trainer.phase is Phase.WAITING
+    r.pose()
+    assert s.tick(r.stamp) != STOP and s.trainer.phase is Phase.RUNNING
+
+
+def test_a_peg_trial_waits_for_a_wrench_before_it_starts(tmp_path):
+    s = _peg_session(tmp_path, lockstep=False)
+    s.activate()
+    s.on_input("pose", "map", np.array([0.16, 0.01]), 1.0, 1.0)
+    assert s.tick(1.0) == STOP and s.trainer.phase is Phase.WAITING
+    s.on_input("wrench", "map", np.zeros(3), 1.0, 1.0)
+    assert s.tick(1.0) != STOP and s.trainer.phase is Phase.RUNNING
+
+
+def test_a_tick_without_a_new_pose_does_not_feed_the_move(tmp_path):
+    """Real time: the move is judged on poses; a tick between two poses only checks the
+    timeout (the move's window gets nothing)."""
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    r.pose()
+    s.tick(r.stamp)  # trial 1 starts; its first move
+    fed = []
+    move = s.motion.move
+    real = move.observe
+    move.observe = lambda *a: fed.append(a) or real(*a)
+    for _ in range(3):
+        assert s.tick(r.stamp) not in (None, STOP)  # still moving, no pose
+    assert fed == []
+    r.pose()
+    s.tick(r.stamp)
+    assert len(fed) == 1
+
+
+def test_refusals_are_counted_and_named_and_a_faulty_decision_keeps_the_outcome(tmp_path):
+    r = Rig(tmp_path)
+    s = r.session
+    warns = []
+    s.hooks.warn = warns.append
+    s.activate()
+    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
+        r.step()
+    real, calls = s.trainer.observe, []
+
+    def refuse_twice_then_fail(obs, blocked=None):
+        calls.append(blocked)
+        if len(calls) <= 2:
+            raise ValueError("state out of range")
+        if len(calls) == 3:
+            raise RuntimeError("planted")
+        return real(obs, blocked)
+
+    s.trainer.observe = refuse_twice_then_fail
+    while len(calls) < 2:
+        r.step()
+    assert s.gate.rejected["learner"] == 2
+    assert warns == ["state refused: state out of range"] * 2
+    held = s.motion.held
+    assert held is not None
+    r.pose()
+    with pytest.raises(RuntimeError):
+        s.tick(r.stamp)
+    assert s.motion.held == held  # the fault keeps the outcome for the next pose
+    r.pose()
+    s.tick(r.stamp)
+    assert calls[3] == calls[0] and s.motion.held is None
+
+
+def test_lock_step_never_counts_missed_ticks(tmp_path):
+    """The loop statistics of a lock-step session follow the sim: however long the wall time
+    between two periods, no tick is missed."""
+    r = Rig(tmp_path, lockstep=True)
+    wall = iter(range(0, 1000, 10))  # 10 s between any two readings
+    r.session.stats.clock = lambda: float(next(wall))
+    r.session.activate()
+    for _ in range(3):
+        r.pose()
+    st = {x.name: x for x in r.session.statuses()}
+    assert st["control loop"].values["missed_ticks"] == 0 and st["control loop"].level == OK

@@ -205,3 +205,97 @@ def test_a_resumed_log_keeps_its_numbered_rows_and_reads_blanks_as_zero(tmp_path
     assert m["trial"].tolist() == [1.0, 2.0] and log.rows == 2
     assert m["merged"].tolist() == [0.0, 1.0]  # a blank number reads as 0
     assert m["end"].tolist() == ["goal", ""]  # a blank end stays blank
+
+
+def test_a_new_log_starts_empty_over_an_old_one_and_makes_its_folders(tmp_path):
+    from tdavq_ros.training.trial_log import TrialLog, read_metrics
+
+    f = tmp_path / "a" / "b" / "m.csv"
+    log = TrialLog(f)  # folders made
+    log.close()
+    f.write_text("trial,steps,return,success,cells,epsilon,merged,end\n1,5,0.5,1,2,0.9,0,goal\n")
+    log = TrialLog(f)  # keep 0 (the default): a new log, the old rows gone
+    log.close()
+    assert read_metrics(f)["trial"].tolist() == [] and log.rows == 0
+    assert f.read_bytes() == b"trial,steps,return,success,cells,epsilon,merged,end\r\n"
+
+
+def test_a_resumed_log_from_a_version_with_another_column_keeps_its_rows(tmp_path):
+    from tdavq_ros.training.trial_log import TrialLog
+
+    f = tmp_path / "m.csv"
+    f.write_text("trial,steps,return,success,cells,epsilon,merged,end,note\n"
+                 "1,5,0.5,1,2,0.9,0,goal,first\n")  # fmt: skip
+    log = TrialLog(f, keep=1)
+    log.close()
+    assert f.read_text().splitlines() == [
+        "trial,steps,return,success,cells,epsilon,merged,end", "1,5,0.5,1,2,0.9,0,goal"
+    ]  # fmt: skip
+
+
+def test_the_autosaver_counts_names_and_times_its_writes(tmp_path, monkeypatch):
+    from tdavq_ros.core import TDAVQ, LearnerConfig
+    from tdavq_ros.training import autosave
+    from tdavq_ros.training.autosave import Autosaver
+
+    errors = []
+    s = Autosaver(tmp_path / "ck.npz", background=False, on_error=errors.append)
+    assert (s.failures, s.last_error, s.last_write_s, s.written) == (0, "", 0.0, 0)
+    agent = TDAVQ(LearnerConfig(dim=2, n_actions=4), seed=0)
+    s.save(agent)
+    assert 0.0 < s.last_write_s < 5.0 and s.last_error == ""
+
+    def full(arrays, path):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(autosave, "write", full)
+    s.save(agent)
+    s.save(agent)
+    assert s.failures == 2 and s.last_error == "OSError: disk full"
+    assert errors == [f"checkpoint {tmp_path / 'ck.npz'} not written (trial 0): disk full"] * 2
+
+
+def test_the_config_folder_is_the_ament_share_first_then_the_source_tree(tmp_path, monkeypatch):
+    """With tdavq_ros in an ament index (a colcon install), its share/config wins; without
+    one, a source checkout's own config/ (so edits there count without a reinstall)."""
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    assert run_config.config_dir() == repo / "config"
+    prefix = tmp_path / "install"
+    (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (prefix / "share" / "ament_index" / "resource_index" / "packages" / "tdavq_ros").touch()
+    share = prefix / "share" / "tdavq_ros" / "config"
+    share.mkdir(parents=True)
+    (share / "open_maze.yaml").write_text((repo / "config" / "open_maze.yaml").read_text())
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    assert run_config.config_dir() == share
+
+
+def test_world_factories_are_named_module_colon_attribute_and_get_the_runs_settings(
+    tmp_path, monkeypatch
+):
+    with pytest.raises(ValueError) as e:
+        run_config.load_entry_point("sim_bridge.worlds")
+    assert str(e.value) == "entry point must look like 'module:attribute', got 'sim_bridge.worlds'"
+    for bad in (":from_param_file", "sim_bridge.worlds:"):
+        with pytest.raises(ValueError, match="must look like 'module:attribute'"):
+            run_config.load_entry_point(bad)
+    with pytest.raises(ValueError) as e:
+        run_config.load_entry_point("sim_bridge.worlds:nope:x")
+    assert str(e.value) == (
+        "cannot load world factory 'sim_bridge.worlds:nope:x': module "
+        "'sim_bridge.worlds' has no attribute 'nope:x'"
+    )  # the first colon
+    assert run_config.load_entry_point("os.path:join") is __import__("os").path.join
+    cfg = run_config.load("open_maze")
+    got = {}
+
+    def factory(spec):
+        return lambda path, **kw: got.update(spec=spec, path=path, **kw)
+
+    monkeypatch.setattr(run_config, "load_entry_point", factory)
+    cfg.replace(max_steps=77, world_overrides={"seed_walls": 3}).make_world("pkg.mod:make")
+    assert got == {"spec": "pkg.mod:make", "path": cfg.path, "max_steps": 77, "seed_walls": 3}
+    with pytest.raises(ValueError) as e:
+        cfg.replace(path=None).make_world()
+    assert str(e.value) == "this configuration has no task file to build a world from"

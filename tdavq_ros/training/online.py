@@ -184,8 +184,8 @@ class OnlineSession:
         the trainer waits for the write (the sim's clock waits for the answer). Standing a
         period instead made the run depend on how long the disk took: in a realistic sim
         each period draws odometry noise, so one more period shifted the noise stream."""
-        if not all(k in self.latest for k in self.task.needs):
-            return False
+        # every needed input is there: real time ticks only while none is silent, lock-step
+        # only on a period's complete observation
         if self.lockstep:
             # the first observation of a period after the one that ended the last trial (the
             # sim's reset opens a new period), whichever of the reset's answer and it came first
