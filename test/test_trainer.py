@@ -459,3 +459,28 @@ def test_the_background_writer_keeps_the_newest_snapshot_and_flush_waits_for_it(
     saver.close()
     assert saver._thread is None and not thread.is_alive()
     assert Autosaver(tmp_path / "fg.npz").flush(timeout=0.0) is True
+
+
+def test_a_trials_row_has_its_return_cells_and_the_epsilon_it_ran_with():
+    """Linear epsilon 1.0 -> 0.0 over 4 trials: trial k (1-based) ran with 1 - (k - 1) / 4.
+    The return sums the rewards (a move the caller says was blocked is a bump even though
+    the pose moved a full step); cells are the learner's count after the trial."""
+    a = agent(epsilon_start=1.0, epsilon_end=0.0, epsilon_decay_trials=4,
+              epsilon_schedule="linear")  # fmt: skip
+    tr = Trainer(a, Task(BOX), max_steps=3)
+    for k in range(1, 4):
+        tr.observe(pose(0.5, 0.5))
+        tr.observe(pose(1.5, 0.5), blocked=True)  # moved a step, yet blocked: -0.5
+        tr.observe(pose(1.5, 0.5))  # did not move: a bump, -0.5
+        tr.observe(pose(2.5, 0.5), blocked=False)  # the step limit
+        r = tr.results[-1]
+        assert (r.trial, r.steps, r.ret, r.cells) == (k, 3, -1.0, a.n_cells)
+        assert r.epsilon == pytest.approx(1.0 - (k - 1) / 4)
+        tr.world_reset()
+
+
+def test_a_trainer_whose_budget_is_already_used_up_starts_done():
+    a = agent()
+    a.trial = 5  # a resumed learner that has run 5 trials
+    assert Trainer(a, Task(BOX), max_steps=3, budget=5).phase is Phase.DONE
+    assert Trainer(a, Task(BOX), max_steps=3, budget=6).phase is Phase.WAITING

@@ -1,6 +1,7 @@
 """Headless training (the runner), tasks and task files."""
 
 import csv
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -299,3 +300,139 @@ def test_world_factories_are_named_module_colon_attribute_and_get_the_runs_setti
     with pytest.raises(ValueError) as e:
         cfg.replace(path=None).make_world()
     assert str(e.value) == "this configuration has no task file to build a world from"
+
+
+def test_each_learner_kind_is_built_from_the_task_files_grid_and_tiles():
+    """``make_agent``: the grid control on grid.low/high/cell, the tile coder on the same box
+    with tiles.tile (grid.cell when empty), n_tilings and traces, each with the run's config
+    and seed (its first draw is numpy's for that seed)."""
+    from tdavq_ros.core import GridLearner
+    from tdavq_ros.core.tiles import TileSarsa
+
+    cfg = run_config.load("open_maze")
+    low, high, cell = (0.0, 0.0), (6.0, 5.0), (0.5, 0.5)
+    assert (cfg.grid["low"], cfg.grid["high"], cfg.grid["cell"]) == (low, high, cell)
+    inv = 1.0 / np.asarray(cfg.learner.scale)
+    first = np.random.default_rng(11).random()
+
+    g = cfg.replace(learner_kind="grid").make_agent(11)
+    assert type(g) is GridLearner and g.config == cfg.learner
+    assert [v.tolist() for v in g.grid_spec] == [list(low), list(high), list(cell)]
+    assert g.rng.random() == first
+
+    t = cfg.replace(learner_kind="tiles", tiles={"n_tilings": 4, "traces": "accumulating"})
+    t = t.make_agent(11)
+    assert type(t) is TileSarsa and t.config == cfg.learner
+    assert t.coder.low.tolist() == (np.asarray(low) * inv).tolist()
+    assert t.coder.high.tolist() == (np.asarray(high) * inv).tolist()
+    assert t.coder.tile.tolist() == (np.asarray(cell) * inv).tolist()  # tiles.tile empty: cell
+    assert (t.coder.n_tilings, t.traces) == (4, "accumulating")
+    assert t.rng.random() == first
+    t = cfg.replace(learner_kind="tiles", tiles={"tile": (1.0, 0.25)}).make_agent(None)
+    assert t.coder.tile.tolist() == (np.array([1.0, 0.25]) * inv).tolist()
+    assert (t.coder.n_tilings, t.traces) == (8, "replacing")  # TileParams' defaults
+
+    d = cfg.make_agent(11)
+    assert type(d) is TDAVQ and d.config == cfg.learner and d.rng.random() == first
+
+
+def test_a_tasks_actions_inputs_goal_edges_and_bump_rule():
+    maze = Task(TaskParams(kind="maze", unit=0.5, step=1.0, goal=(10.0, 8.0, 12.0, 10.0)))
+    assert maze.needs == ("pose",) and maze.directions == ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0),
+                                                           (-1.0, 0.0))  # fmt: skip
+    peg = Task(TaskParams(kind="peg", unit=0.005, insert_depth=4.0))
+    assert peg.directions == tuple((math.cos(k * math.pi / 4), math.sin(k * math.pi / 4))
+                                   for k in range(8))  # fmt: skip
+    assert peg.needs == ("pose", "wrench")
+    g = {"pose": None}
+    for x, y, inside in [
+        (5.0, 4.0, True), (6.0, 5.0, True), (5.0, 5.0, True), (6.0, 4.0, True),  # corners, m
+        (4.5, 4.5, False),  # x = 9 units: between goal[1] = 8 and goal[0] = 10, outside
+        (5.0 - 1e-9, 4.5, False), (6.0 + 1e-9, 4.5, False),
+        (5.5, 4.0 - 1e-9, False), (5.5, 5.0 + 1e-9, False),
+    ]:
+        g["pose"] = np.array([x, y])
+        assert maze.goal_reached(g) == inside, (x, y)
+    at = {"pose": np.array([0.16, -0.02]), "wrench": np.zeros(3)}  # 4 units of 5 mm down
+    assert peg.goal_reached(at)
+    at["pose"] = np.array([0.16, -0.02 + 1e-9])
+    assert not peg.goal_reached(at)
+    # headless bump rule: moved less than half a step (0.25 m here); exactly half is a move
+    for moved, bumped in ((0.25, False), (0.25 - 1e-9, True)):
+        maze.reset({"pose": np.array([1.0, 1.0])})
+        assert maze.step({"pose": np.array([1.0 + moved, 1.0])})[3] == bumped, moved
+    two = Task(TaskParams(kind="maze", unit=0.5, step=2.0, goal=(10.0, 8.0, 12.0, 10.0)))
+    two.reset({"pose": np.array([1.0, 1.0])})  # half a step of 2 units: 0.5 m
+    assert two.step({"pose": np.array([1.49, 1.0])})[3] and not two.step(
+        {"pose": np.array([1.99, 1.0])}
+    )[3]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (None, "parameter file not found: {p}"),
+        ("a: [1, 2\n", "{p}: not valid YAML: "),
+        ("- 1\n- 2\n", "{p}: no section 'tdavq_planner:' (expected 'tdavq_planner: ros__parameters: ...')"),
+        ("tdavq_sim: {}\n", "{p}: no section 'tdavq_planner:' (expected 'tdavq_planner: ros__parameters: ...')"),
+        ("tdavq_planner: 3\n", "{p}: section 'tdavq_planner' has no 'ros__parameters'"),
+        ("tdavq_planner: {x: 1}\n", "{p}: section 'tdavq_planner' has no 'ros__parameters'"),
+    ],
+)  # fmt: skip
+def test_a_parameter_file_that_is_missing_or_malformed_is_named_with_what_is_wrong(
+    tmp_path, text, message
+):
+    p = tmp_path / "t.yaml"
+    if text is not None:
+        p.write_text(text)
+    with pytest.raises((ValueError, FileNotFoundError)) as e:
+        run_config.read_params(p, "tdavq_planner")
+    assert str(e.value).startswith(message.format(p=p)), str(e.value)
+
+
+def test_a_task_file_key_outside_the_groups_is_named_and_the_nodes_own_keys_pass(tmp_path):
+    """Flat keys: ``<group>.<name>`` for the task-file groups; the planner's own settings,
+    use_sim_time and ros.* are skipped; anything else is refused, naming the file and key."""
+    base = run_config.read_params(run_config.resolve("open_maze"), "tdavq_planner")
+    ok = {**base, "save_every": 3, "use_sim_time": True, "ros.qos": 1}
+    assert run_config.RunConfig.from_params(ok).trials == run_config.load("open_maze").trials
+    for bad in ("save_everyy", "task", "wrong.alpha"):
+        with pytest.raises(ValueError) as e:
+            run_config.RunConfig.from_params({**base, bad: 1}, Path("f.yaml"))
+        assert str(e.value).startswith(f"f.yaml: unknown parameter {bad!r} (groups: task., "), bad
+    with pytest.raises(ValueError) as e:  # the group is the part before the first dot
+        run_config.RunConfig.from_params({**base, "grid.cell.x": 1}, Path("f.yaml"))
+    assert str(e.value) == "f.yaml: unknown parameter(s): grid.cell.x"
+    with pytest.raises(ValueError) as e:
+        run_config.RunConfig.from_params({**base, "nope": 1})
+    assert str(e.value).startswith("unknown parameter 'nope'")  # no file: no prefix
+    with pytest.raises(ValueError) as e:
+        run_config.RunConfig.from_params({**base, "grid.cell": [-1.0, 0.5]})
+    assert "grid.cell" in str(e.value)
+
+
+def test_without_a_source_tree_or_ament_the_config_folder_is_the_pip_share(tmp_path, monkeypatch):
+    """A pip install: ``<sys.prefix>/share/tdavq_ros/config``; none anywhere: an error that
+    lists where it looked."""
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    monkeypatch.setattr(run_config, "__file__", str(tmp_path / "a" / "b" / "c" / "run_config.py"))
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "venv"))
+    share = tmp_path / "venv" / "share" / "tdavq_ros" / "config"
+    with pytest.raises(FileNotFoundError) as e:
+        run_config.config_dir()
+    assert str(e.value) == (f"no tdavq_ros config folder found (looked in "
+                            f"{[tmp_path / 'a' / 'config', share]})")  # fmt: skip
+    share.mkdir(parents=True)
+    (share / "open_maze.yaml").write_text("x: 1\n")
+    assert run_config.config_dir() == share
+
+
+def test_a_log_line_torn_after_a_comma_is_dropped_on_resume(tmp_path):
+    from tdavq_ros.training.trial_log import TrialLog, read_metrics
+
+    f = tmp_path / "m.csv"
+    f.write_text("trial,steps,return,success,cells,epsilon,merged,end\n"
+                 "1,5,0.5,1,2,0.9,0,goal\n"
+                 "2,6,0.0,0,2,")  # killed while writing trial 2: its epsilon is blank  # fmt: skip
+    TrialLog(f, keep=5).close()
+    assert read_metrics(f)["trial"].tolist() == [1.0]

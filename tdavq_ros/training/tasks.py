@@ -100,12 +100,10 @@ class Task:
             self.needs = ("pose",)
             self.dim, self.n_actions, self.directions = 2, 4, COMPASS
             self.scale = (p.unit, p.unit)
-            self.action_names = ("N", "E", "S", "W")
         else:
             self.needs = ("pose", "wrench")
             self.dim, self.n_actions, self.directions = 5, 8, EIGHT
             self.scale = (p.unit, p.unit, p.force_scale, p.force_scale, p.torque_scale)
-            self.action_names = tuple(f"{45 * k}°" for k in range(8))
         self._goal_m = tuple(v * p.unit for v in p.goal)
         self._half_step_m2 = (0.5 * p.step * p.unit) ** 2
         self._insert_m = p.insert_depth * p.unit
