@@ -346,10 +346,15 @@ def test_a_tasks_actions_inputs_goal_edges_and_bump_rule():
     assert peg.needs == ("pose", "wrench")
     g = {"pose": None}
     for x, y, inside in [
-        (5.0, 4.0, True), (6.0, 5.0, True), (5.0, 5.0, True), (6.0, 4.0, True),  # corners, m
+        (5.0, 4.0, True),
+        (6.0, 5.0, True),
+        (5.0, 5.0, True),
+        (6.0, 4.0, True),  # corners, m
         (4.5, 4.5, False),  # x = 9 units: between goal[1] = 8 and goal[0] = 10, outside
-        (5.0 - 1e-9, 4.5, False), (6.0 + 1e-9, 4.5, False),
-        (5.5, 4.0 - 1e-9, False), (5.5, 5.0 + 1e-9, False),
+        (5.0 - 1e-9, 4.5, False),
+        (6.0 + 1e-9, 4.5, False),
+        (5.5, 4.0 - 1e-9, False),
+        (5.5, 5.0 + 1e-9, False),
     ]:
         g["pose"] = np.array([x, y])
         assert maze.goal_reached(g) == inside, (x, y)
@@ -363,9 +368,13 @@ def test_a_tasks_actions_inputs_goal_edges_and_bump_rule():
         assert maze.step({"pose": np.array([1.0 + moved, 1.0])})[3] == bumped, moved
     two = Task(TaskParams(kind="maze", unit=0.5, step=2.0, goal=(10.0, 8.0, 12.0, 10.0)))
     two.reset({"pose": np.array([1.0, 1.0])})  # half a step of 2 units: 0.5 m
-    assert two.step({"pose": np.array([1.49, 1.0])})[3] and not two.step(
-        {"pose": np.array([1.99, 1.0])}
-    )[3]
+    assert (
+        two.step({"pose": np.array([1.49, 1.0])})[3]
+        and not two.step({"pose": np.array([1.99, 1.0])})[3]
+    )
+
+
+NO_SECTION = "{p}: no section 'tdavq_planner:' (expected 'tdavq_planner: ros__parameters: ...')"
 
 
 @pytest.mark.parametrize(
@@ -373,8 +382,8 @@ def test_a_tasks_actions_inputs_goal_edges_and_bump_rule():
     [
         (None, "parameter file not found: {p}"),
         ("a: [1, 2\n", "{p}: not valid YAML: "),
-        ("- 1\n- 2\n", "{p}: no section 'tdavq_planner:' (expected 'tdavq_planner: ros__parameters: ...')"),
-        ("tdavq_sim: {}\n", "{p}: no section 'tdavq_planner:' (expected 'tdavq_planner: ros__parameters: ...')"),
+        ("- 1\n- 2\n", NO_SECTION),
+        ("tdavq_sim: {}\n", NO_SECTION),
         ("tdavq_planner: 3\n", "{p}: section 'tdavq_planner' has no 'ros__parameters'"),
         ("tdavq_planner: {x: 1}\n", "{p}: section 'tdavq_planner' has no 'ros__parameters'"),
     ],
