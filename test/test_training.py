@@ -445,3 +445,31 @@ def test_a_log_line_torn_after_a_comma_is_dropped_on_resume(tmp_path):
                  "2,6,0.0,0,2,")  # killed while writing trial 2: its epsilon is blank  # fmt: skip
     TrialLog(f, keep=5).close()
     assert read_metrics(f)["trial"].tolist() == [1.0]
+
+
+def test_task_file_values_the_learner_or_grid_cannot_take_are_refused_with_the_reason():
+    base = run_config.read_params(run_config.resolve("open_maze"), "tdavq_planner")
+    path = run_config.resolve("open_maze")
+    first = {"save_every": 3, "use_sim_time": True, **base}  # the node's keys first
+    assert run_config.RunConfig.from_params(first, path) == run_config.load("open_maze")
+    no_grid = {k: v for k, v in base.items() if not k.startswith("grid.")}
+    cases = [
+        ({"learner.dim": 3}, "learner.dim comes from the task; remove it"),
+        ({"learner.n_actions": 8}, "learner.n_actions comes from the task; remove it"),
+        ({"learner.scale": [1.0, 1.0]}, "learner.scale comes from the task; remove it"),
+        ({"run.trialz": 1}, "unknown parameter(s): run.trialz"),
+        ({"grid.celll": 1}, "unknown parameter(s): grid.celll"),
+        ({"grid.low": [0.0, 0.0, 0.0]}, "grid.low must be a list of 2 numbers, got [0.0, 0.0, 0.0]"),  # noqa: E501
+    ]  # fmt: skip
+    for change, message in cases:
+        with pytest.raises(ValueError) as e:
+            run_config.RunConfig.from_params({**base, **change}, Path("f.yaml"))
+        assert str(e.value) == f"f.yaml: {message}", change
+    for kind in ("grid", "tiles"):
+        with pytest.raises(ValueError) as e:
+            run_config.RunConfig.from_params({**no_grid, "learner.kind": kind})
+        assert str(e.value) == f"learner.kind {kind} needs grid.low, grid.high and grid.cell"
+        part = {**no_grid, "learner.kind": kind, "grid.low": [0.0, 0.0], "grid.high": [6.0, 5.0]}
+        with pytest.raises(ValueError, match=r"needs grid\.low, grid\.high and grid\.cell"):
+            run_config.RunConfig.from_params(part)
+    assert run_config.RunConfig.from_params({**base, "learner.kind": "grid"}).learner_kind == "grid"
