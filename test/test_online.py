@@ -1066,3 +1066,17 @@ def test_lock_step_never_counts_missed_ticks(tmp_path):
         r.pose()
     st = {x.name: x for x in r.session.statuses()}
     assert st["control loop"].values["missed_ticks"] == 0 and st["control loop"].level == OK
+
+
+def test_the_reset_loops_recovery_reaches_the_sessions_info_log(tmp_path):
+    r = Rig(tmp_path, reset="hang")  # the rig's info hook writes to r.logs
+    r.session.activate()
+    while not r.calls:
+        r.step()
+    r.calls[0].answer(False, "motor fault")
+    r.session.trials.reset_answered(r.calls[0])
+    r.wall.t += 60.0
+    r.session.trials.poll_reset()
+    r.calls[1].answer(True)
+    r.session.trials.reset_answered(r.calls[1])
+    assert "reset service /tdavq_sim/reset answered after 1 failed attempts" in r.logs
