@@ -473,3 +473,64 @@ def test_task_file_values_the_learner_or_grid_cannot_take_are_refused_with_the_r
         with pytest.raises(ValueError, match=r"needs grid\.low, grid\.high and grid\.cell"):
             run_config.RunConfig.from_params(part)
     assert run_config.RunConfig.from_params({**base, "learner.kind": "grid"}).learner_kind == "grid"
+
+
+WS = "task.workspace must be [x0, y0, x1, y1] with x1 > x0, y1 > y0, or empty: "
+GOAL = "task.goal must be [x0, y0, x1, y1] with x1 > x0, y1 > y0: "
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"workspace": (0.0, 0.0, 5.0)}, WS + "[0.0, 0.0, 5.0]"),
+        ({"workspace": (0.0, 0.0, 0.0, 5.0)}, WS + "[0.0, 0.0, 0.0, 5.0]"),
+        ({"workspace": (0.0, 5.0, 5.0, 5.0)}, WS + "[0.0, 5.0, 5.0, 5.0]"),
+        ({"workspace": (0.0, 2.0, 1.0, 3.0)}, None),  # x1 (1) > x0 (0) though x1 < y0
+        ({"goal": (1.0, 1.0, 2.0)}, GOAL + "[1.0, 1.0, 2.0]"),
+        ({"goal": (1.0, 1.0, 1.0, 2.0)}, GOAL + "[1.0, 1.0, 1.0, 2.0]"),
+        ({"goal": (1.0, 2.0, 3.0, 2.0)}, GOAL + "[1.0, 2.0, 3.0, 2.0]"),
+        ({"goal": (0.0, 2.0, 1.0, 3.0)}, None),
+        ({"kind": "peg", "goal": (1.0,)}, None),  # the peg has no goal region
+        ({"unit": 0.0}, "task.unit"),
+        ({"unti": 0.5}, "unknown task parameter(s): unti"),
+    ],
+)  # fmt: skip
+def test_task_parameters_are_checked_with_messages_that_name_them(values, message):
+    if message is None:
+        TaskParams.from_dict(values)
+        return
+    with pytest.raises(ValueError) as e:
+        TaskParams.from_dict(values)
+    assert str(e.value).startswith(message), str(e.value)
+
+
+def test_a_task_file_is_found_by_path_or_built_in_name_and_a_missing_one_is_named(tmp_path):
+    cfg = run_config.config_dir()
+    assert run_config.resolve("peg_in_hole") == cfg / "peg_in_hole.yaml"
+    for suffix in (".yaml", ".yml"):
+        with pytest.raises(FileNotFoundError) as e:
+            run_config.resolve(tmp_path / f"gone{suffix}")
+        assert str(e.value) == f"task file not found: {tmp_path / f'gone{suffix}'}"
+    other = tmp_path / "task.txt"  # an existing file by any name is a path
+    other.write_text("x: 1\n")
+    assert run_config.resolve(other) == other
+    with pytest.raises(FileNotFoundError) as e:
+        run_config.resolve("no_such_task")
+    assert str(e.value) == ("no task file or built-in task 'no_such_task' (built-in: "
+                            "critical_maze, open_maze, peg_in_hole)")  # fmt: skip
+
+
+def test_the_tile_coders_settings_come_from_the_files_tiles_group():
+    base = run_config.read_params(run_config.resolve("open_maze"), "tdavq_planner")
+    cfg = run_config.RunConfig.from_params({**base, "tiles.n_tilings": 4, "tiles.tile": [],
+                                            "run.merge_every": 7})  # fmt: skip
+    assert cfg.tiles == {"n_tilings": 4} and cfg.merge_every == 7  # an empty tile: not given
+    cfg = run_config.RunConfig.from_params({**base, "tiles.tile": [1.0, 0.5]})
+    assert cfg.tiles == {"tile": (1.0, 0.5)}
+    for change, message in (
+        ({"tiles.tile": [1.0]}, "f.yaml: tiles.tile must be a list of 2 numbers"),
+        ({"tiles.tilez": 1}, "f.yaml: unknown parameter(s): tiles.tilez"),
+    ):
+        with pytest.raises(ValueError) as e:
+            run_config.RunConfig.from_params({**base, **change}, Path("f.yaml"))
+        assert str(e.value) == message

@@ -114,8 +114,7 @@ class Task:
             self._box = (x0 - m * p.unit, y0 - m * p.unit, x1 + m * p.unit, y1 + m * p.unit)
         else:
             self._box = None
-        self._fmax = p.max_force if p.kind == "peg" else 0.0
-        self._tmax = p.max_torque if p.kind == "peg" else 0.0
+        self._fmax, self._tmax = p.max_force, p.max_torque  # a maze never gets a wrench
 
     def reject(self, name: str, value: np.ndarray) -> str | None:
         """Why one input cannot come from a working robot (``"nan"``, ``"workspace"``,
