@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -1080,3 +1081,17 @@ def test_the_reset_loops_recovery_reaches_the_sessions_info_log(tmp_path):
     r.calls[1].answer(True)
     r.session.trials.reset_answered(r.calls[1])
     assert "reset service /tdavq_sim/reset answered after 1 failed attempts" in r.logs
+
+
+def test_the_silence_warning_names_every_silent_input(tmp_path):
+    s = _peg_session(tmp_path, lockstep=False)
+    warns = []
+    s.hooks.warn = warns.append
+    s.activate()
+    s.on_input("pose", "map", np.array([0.16, 0.01]), 1.0, 1.0)
+    s.on_input("wrench", "map", np.zeros(3), 1.0, 1.0)
+    s.tick(1.0)  # trial 1 runs
+    now = time.monotonic()
+    s.wall = lambda: now + 5.0  # both inputs silent for 5 s
+    assert s.check_silence() and s.silent == ["pose", "wrench"]
+    assert warns == ["input silent for 1.0 s (pose, wrench): robot stopped, trial 1 aborted"]

@@ -523,8 +523,10 @@ def test_a_task_file_is_found_by_path_or_built_in_name_and_a_missing_one_is_name
 def test_the_tile_coders_settings_come_from_the_files_tiles_group():
     base = run_config.read_params(run_config.resolve("open_maze"), "tdavq_planner")
     cfg = run_config.RunConfig.from_params({**base, "tiles.n_tilings": 4, "tiles.tile": [],
-                                            "run.merge_every": 7})  # fmt: skip
-    assert cfg.tiles == {"n_tilings": 4} and cfg.merge_every == 7  # an empty tile: not given
+                                            "run.merge_every": 7, "run.trials": 77,
+                                            "run.max_steps": 55})  # fmt: skip
+    assert cfg.tiles == {"n_tilings": 4}  # an empty tile: not given
+    assert (cfg.merge_every, cfg.trials, cfg.max_steps) == (7, 77, 55)
     cfg = run_config.RunConfig.from_params({**base, "tiles.tile": [1.0, 0.5]})
     assert cfg.tiles == {"tile": (1.0, 0.5)}
     for change, message in (
