@@ -354,7 +354,10 @@ def test_unwritable_checkpoint_is_reported_and_learning_goes_on(tmp_path):
             assert level == 2 and "not written" in msg and int(values["failures"]) >= 1, msg
             assert pl.p.poll() is None
             run.unlink()
-            (tmp_path / "moved").rename(run)
+            try:
+                (tmp_path / "moved").rename(run)
+            except OSError:  # the planner's next save made the folder itself in between
+                assert run.is_dir()
             n = len(trials)
             assert spin_until(ex, lambda: len(trials) >= n + 2, 30)
             spin_for(ex, 1.2)
