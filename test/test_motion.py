@@ -322,11 +322,7 @@ def test_poses_at_one_instant_give_no_speed():
     m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=1.0, step_timeout=100.0))
     m2 = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=1.0, step_timeout=100.0))
     assert m.speed() is None  # one pose (the start)
-    m._win.clear()
-    m._sums, m._sty = [0.0] * 6, 0.0
-    for _ in range(3):  # three poses all at t = 0: den = 0, no slope
-        m._add(0.0, 0.1, 0.0)
-    assert m.speed() is None
+    assert _window([0.0, 0.0, 0.0]).speed() is None  # three poses all at t = 0: den = 0
     m2.observe((0.001, 0.0), 0.001)  # two poses 1 ms apart: a speed of 1 m/s
     assert m2.speed() == pytest.approx(1.0)
 

@@ -123,6 +123,12 @@ class Rig:
             d = np.array(v) / math.hypot(*v)
             self.pos = np.clip(self.pos + 0.5 * d, 0.25, 9.75)
 
+    def into_trial(self):
+        """Step until a trial runs and has taken at least one decision."""
+        s = self.session
+        while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
+            self.step()
+
     def step(self):
         """One control period: a pose arrives, the tick commands, the robot moves, resets poll."""
         self.pose()
@@ -153,8 +159,7 @@ def test_trials_run_end_and_reset_through_the_service(tmp_path):
 def test_a_silent_input_stops_the_robot_aborts_the_trial_and_input_restarts_it(tmp_path):
     r = Rig(tmp_path)
     r.session.activate()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     n = len(r.trials)
     r.wall.t += 0.6  # no input for longer than input_timeout (0.5 s)
     assert r.session.tick(r.stamp) == STOP
@@ -292,8 +297,7 @@ def test_after_activation_nothing_moves_until_an_input_is_heard_anew(tmp_path):
     """An observation from before the pause is not acted on, however recent."""
     r = Rig(tmp_path)
     r.session.activate()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     assert r.session.deactivate() is True  # the running trial is aborted
     assert r.session.tick(r.stamp) is None  # inactive: nothing is published at all
     r.wall.t += 0.1  # well inside input_timeout
@@ -394,8 +398,7 @@ def test_a_trial_starts_after_the_last_one_is_on_disk_and_lock_step_waits_for_it
 def test_a_failing_decision_stops_the_robot_is_retried_on_each_pose_and_recovers(tmp_path):
     r = Rig(tmp_path)
     r.session.activate()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     real, calls = r.session.trainer.observe, []
 
     def boom(obs, blocked=None):
@@ -425,8 +428,7 @@ def test_merge_and_save_requests_answer_at_once_and_act_at_the_trial_boundary(tm
     ok, msg = r.session.trials.merge_request()  # between trials: now
     assert ok and msg.startswith("merged now: cells before 0, after 0"), msg
     r.session.activate()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     ok, msg = r.session.trials.merge_request()
     assert ok and msg.startswith("merge at the end of trial 1 "), msg
     ok, msg = r.session.trials.save_request()
@@ -682,8 +684,7 @@ def test_silence_is_strictly_longer_than_input_timeout_and_a_new_driver_may_rest
     restarted driver's clock)."""
     r = Rig(tmp_path)
     r.session.activate()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     r.wall.t = r.session.heard["pose"] + 0.5
     assert r.session.check_silence() is False
     r.wall.t += 1e-6
@@ -796,8 +797,7 @@ def test_progress_is_logged_every_100_trials_and_at_each_merge_and_abort_word_fo
     want = _progress(102, res.end, tr.results, res.cells, 0.2, res.merged)
     assert [m for m in lines if m.startswith("trial ")] == [want]
     s.apply("run.merge_every", 0)
-    while not (tr.phase.value == "running" and s.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     lines.clear()
     r.wall.t += 0.6  # silent: trial 103 aborted
     s.tick(r.stamp)
@@ -866,8 +866,7 @@ def test_finish_writes_every_finished_trial_aborts_the_open_one_and_is_done_once
     s.activate()
     while len(r.trials) < 3:
         r.step()
-    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     assert not (tmp_path / "run.npz").exists()
     s.finish()
     ck = load(tmp_path / "run.npz")
@@ -882,8 +881,7 @@ def test_finish_writes_every_finished_trial_aborts_the_open_one_and_is_done_once
     r.session.activate()
     while len(r.trials) < 3:
         r.step()
-    while not (r.session.trainer.phase.value == "running" and r.session.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     r.session.finish()
     log = read_metrics(tmp_path / "every" / "run.trials.csv")
     assert load(tmp_path / "every" / "run.npz").trial == 3 == len(log["trial"])
@@ -896,8 +894,7 @@ def test_a_refused_decision_keeps_its_outcome_for_the_next_pose_wherever_the_rob
     r = Rig(tmp_path)
     s = r.session
     s.activate()
-    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     real, seen = s.trainer.observe, []
 
     def once(obs, blocked=None):
@@ -1028,8 +1025,7 @@ def test_refusals_are_counted_and_named_and_a_faulty_decision_keeps_the_outcome(
     warns = []
     s.hooks.warn = warns.append
     s.activate()
-    while not (s.trainer.phase.value == "running" and s.agent.trial_steps >= 1):
-        r.step()
+    r.into_trial()
     real, calls = s.trainer.observe, []
 
     def refuse_twice_then_fail(obs, blocked=None):
