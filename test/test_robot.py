@@ -6,6 +6,7 @@ a callback that raises."""
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -333,8 +334,8 @@ def test_continue_refused_when_nobody_waits_and_reset_mode_none_runs_reset_free(
 
 def test_unwritable_checkpoint_is_reported_and_learning_goes_on(tmp_path):
     """The checkpoint's folder becomes a file mid-run (as root, permissions would not stop a
-    write): every save fails, /diagnostics says so at ERROR, learning goes on; once the folder
-    is back, saving works again."""
+    write): every save fails, /diagnostics says so at ERROR, learning goes on; once the file
+    is gone, the next save makes the folder again and saving works."""
     dom = new_domain()
     run = tmp_path / "run"
     task = box_task(tmp_path / "box.yaml", rate=100.0, max_steps=15)
@@ -345,19 +346,25 @@ def test_unwritable_checkpoint_is_reported_and_learning_goes_on(tmp_path):
             trials, diags = [], []
             listen(node, trials, diags)
             assert spin_until(ex, lambda: len(trials) >= 2, 30), pl.output()
-            run.rename(tmp_path / "moved")
-            run.write_text("not a folder any more")
+            # the planner makes the folder on every save, so it may be back between the move
+            # and the write: move it again until the file wins (O_EXCL refuses a folder too)
+            for k in range(50):
+                run.rename(tmp_path / f"moved{k}")
+                try:
+                    fd = os.open(run, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                except FileExistsError:
+                    continue
+                os.write(fd, b"not a folder any more")
+                os.close(fd)
+                break
+            assert run.is_file()
             n = len(trials)
             assert spin_until(ex, lambda: len(trials) >= n + 3, 30)
             spin_for(ex, 1.2)
             level, msg, values = diag(diags[-1], "checkpoint")
             assert level == 2 and "not written" in msg and int(values["failures"]) >= 1, msg
             assert pl.p.poll() is None
-            run.unlink()
-            try:
-                (tmp_path / "moved").rename(run)
-            except OSError:  # the planner's next save made the folder itself in between
-                assert run.is_dir()
+            run.unlink()  # the planner's next save makes the folder again
             n = len(trials)
             assert spin_until(ex, lambda: len(trials) >= n + 2, 30)
             spin_for(ex, 1.2)
