@@ -40,6 +40,8 @@ setup(
             "ros-jazzy-nav-msgs",
             "ros-jazzy-lifecycle-msgs",
         ],
+        # the compiled headless fast path (tdavq_ros.fast); the nodes never need it
+        "fast": ["numba>=0.60"],
         # the ray backend of tdavq experiment / reproduce / sweep (--backend ray)
         "cluster": ["ray>=2.61"],
         # the DQN peer (tdavq experiment peers); torch 2.13.0 is the CPU build on this machine

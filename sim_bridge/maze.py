@@ -193,9 +193,22 @@ class MazeWorld(BulletWorld):
         """The robot's position, world units."""
         return np.array([self._x, self._y])
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def pose_of(self, x: float, y: float) -> np.ndarray:
+        """The pose (m) the world reports at (x, y) units."""
         L = self.unit
-        return {"pose": np.array([self._x * L, self._y * L]), "ranges": self._ranges * L}
+        return np.array([x * L, y * L])
+
+    def move(self, x: float, y: float, action: int) -> tuple[float, float, bool]:
+        """Where ``action`` takes the robot from (x, y) units: (x', y', bumped). Changes
+        nothing (``step`` is this plus the state): the motion is a pure function of position
+        and action, so a headless fast path can table it (``tdavq_ros.fast``)."""
+        dx, dy = self._moves[action]
+        if self.blocked(x, y, dx, dy):
+            return x, y, True
+        return x + dx, y + dy, False
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {"pose": self.pose_of(self._x, self._y), "ranges": self._ranges * self.unit}
 
     def _info(self, bump: bool) -> dict[str, Any]:
         return {
@@ -233,12 +246,7 @@ class MazeWorld(BulletWorld):
         return self._obs(), self._info(False)
 
     def step(self, action: int):
-        a = self._check_action(action)
-        dx, dy = self._moves[a]
-        x, y = self._x, self._y
-        bump = self.blocked(x, y, dx, dy)
-        if not bump:
-            self._x, self._y = x + dx, y + dy
+        self._x, self._y, bump = self.move(self._x, self._y, self._check_action(action))
         self.steps += 1
         self._ranges = self._scan()
         truncated = self.steps >= self.params.max_steps

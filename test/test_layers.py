@@ -7,6 +7,8 @@ cannot hide a cycle or a dependency that points the wrong way.
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,7 +19,8 @@ PACKAGES = ("tdavq_ros", "sim_bridge")
 ALLOWED = {
     "core": set(),
     "plots": set(),
-    "training": {"core"},
+    "fast": {"core"},
+    "training": {"core", "fast"},
     "bags": {"core", "training", "plots"},
     "experiments": {"core", "training", "plots"},
     "nodes": {"core", "training", "bags", "plots"},
@@ -128,7 +131,7 @@ def test_dependencies_point_one_way():
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("lay", ["core", "training", "experiments", "bags", "plots"])
+@pytest.mark.parametrize("lay", ["core", "fast", "training", "experiments", "bags", "plots"])
 def test_layers_below_the_nodes_import_no_ros_and_no_simulator(lay):
     for mod, path in modules().items():
         if mod.startswith("tdavq_ros") and layer(mod) == lay:
@@ -151,6 +154,26 @@ def test_layers_below_the_nodes_import_no_ros_and_no_simulator(lay):
                     "typing",
                     "dataclasses",
                 }, (mod, heads)
+
+
+def test_only_the_fast_layer_imports_numba_and_it_runs_without_it():
+    """numba is an optional extra: one layer names it, and the package (the planner node's
+    modules, the headless runner) imports and trains with numba made unimportable."""
+    users = {m for m, p in modules().items() if "numba" in {i.split(".")[0] for i in imports(m, p)}}
+    assert users and all(layer(m) == "fast" for m in users), users
+    code = (
+        "import sys; sys.modules['numba'] = None\n"
+        "import tdavq_ros.nodes.planner, tdavq_ros.training.runner as r\n"
+        "from tdavq_ros import fast\n"
+        "from tdavq_ros.training import run_config\n"
+        "assert not fast.available() and 'numba' in fast._MISSING\n"
+        "cfg = run_config.load('open_maze').replace(max_steps=50)\n"
+        "agent, res = r.train(cfg, seed=0, trials=2)\n"
+        "assert len(res) == 2 and all(x.steps > 0 for x in res)\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 
 
 def test_modules_stay_readable_in_size():

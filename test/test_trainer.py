@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tdavq_ros import fast
 from tdavq_ros.core import TDAVQ, LearnerConfig, load, read_extra
 from tdavq_ros.core import checkpoint as ck
 from tdavq_ros.training import run_config
@@ -252,6 +253,8 @@ def test_train_killed_with_sigkill_resumes_losing_at_most_the_running_trial(tmp_
         assert next(csv.reader(f))[-1] == "end"
 
 
+needs_numba = pytest.mark.skipif(not fast.available(), reason="the [fast] extra is absent")
+
 KILL_CHILD = r"""
 import os, sys
 import numpy as np
@@ -273,6 +276,14 @@ if point == "mid_trial":  # the 5th world step of trial `at`
             os._exit(9)
         return step(u)
     world.step, world.reset = killing_step, counting_reset
+elif point == "mid_fast_trial":  # trial `at` stepped by the compiled kernel, not yet ended
+    from tdavq_ros.training.trainer import Trainer
+    finish = Trainer.finish_trial
+    def killing_finish(self, end, ret):
+        if self.agent.trial + 1 == at:
+            os._exit(9)
+        finish(self, end, ret)
+    Trainer.finish_trial = killing_finish
 elif point == "after_log_row":  # trial `at` is in the log, not yet in a checkpoint
     append = trial_log.TrialLog.append
     def killing_append(self, r):
@@ -294,14 +305,20 @@ elif point in ("mid_checkpoint", "after_checkpoint"):
         if writes[0] == at and point == "after_checkpoint":
             os._exit(9)
     ck.np.savez, ck.os.replace = torn, replaced
-train(cfg, seed=3, trials=n, out=out, world=world, save_every=3)
+train(cfg, seed=3, trials=n, out=out, world=world, save_every=3, use_fast=point != "mid_trial")
 world.close()
 """
 
 
 @pytest.mark.parametrize(
     "point, at",
-    [("mid_trial", 8), ("after_log_row", 7), ("mid_checkpoint", 3), ("after_checkpoint", 2)],
+    [
+        ("mid_trial", 8),
+        pytest.param("mid_fast_trial", 8, marks=needs_numba),
+        ("after_log_row", 7),
+        ("mid_checkpoint", 3),
+        ("after_checkpoint", 2),
+    ],
 )
 def test_killed_at_each_point_the_log_matches_the_checkpoint_and_resuming_ends_as_one_run(
     tmp_path, point, at
@@ -322,8 +339,8 @@ def test_killed_at_each_point_the_log_matches_the_checkpoint_and_resuming_ends_a
     saved = load(part / "checkpoint.npz")
     logged = read_metrics(part / "metrics.csv")["trial"].tolist()
     # saves at trials 3, 6, 9, ...: the checkpoint is the last whole one before the kill
-    want_saved = {"mid_trial": 6, "after_log_row": 6, "mid_checkpoint": 3 * (at - 1),
-                  "after_checkpoint": 3 * at}[point]  # fmt: skip
+    want_saved = {"mid_trial": 6, "mid_fast_trial": 6, "after_log_row": 6,
+                  "mid_checkpoint": 3 * (at - 1), "after_checkpoint": 3 * at}[point]  # fmt: skip
     assert saved.trial == want_saved, (point, saved.trial)
     assert saved.trial % 3 == 0 and logged[: saved.trial] == list(range(1, saved.trial + 1))
     assert len(logged) >= saved.trial  # the log may run ahead of the checkpoint, never behind

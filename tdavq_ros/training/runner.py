@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from tdavq_ros import fast
 from tdavq_ros.core import TDLearner, load, read_extra
 
 from .autosave import Autosaver
@@ -95,6 +96,7 @@ def train(
     label: str = "",
     resume: str | os.PathLike[str] | None = None,
     background_save: bool = False,
+    use_fast: bool = True,
 ) -> tuple[TDLearner, list[TrialResult]]:
     """Train for ``trials`` trials (default: the config's), optionally continuing ``agent``.
 
@@ -105,6 +107,9 @@ def train(
     written so) continues a run as if it had never stopped: the learner, its RNG, the world's
     RNG and the log (cut back to the checkpoint's trial) carry on, so a resumed run ends
     bit-identical to an uninterrupted one.
+
+    ``use_fast``: run maze trials in the compiled kernel when it can take them
+    (``tdavq_ros.fast``: numba installed, ``TDAVQ_FAST`` not 0); the numbers are the same.
     """
     trials = cfg.trials if trials is None else trials
     extra: dict[str, Any] = {}
@@ -134,15 +139,19 @@ def train(
         save_every=save_every,
         extra_state=lambda: {"world_rng": world_rng(world), "seed": seed},
     )
+    fast_path = fast.maze_path(world, cfg.make_task(), agent, cfg.max_steps) if use_fast else None
+    fast_run = fast_path if isinstance(fast_path, fast.FastMaze) else None
     bar = progress_bar(trials, label or f"seed {seed}") if progress else None
     recent: deque[bool] = deque(maxlen=100)
     observe, step = trainer.observe, world.step
     try:
         for i in range(trials):
             opts = start_options(i) if start_options else None
-            obs, _ = world.reset(seed=seed if (i == 0 and first == 0) else None, options=opts)
+            obs, info = world.reset(seed=seed if (i == 0 and first == 0) else None, options=opts)
             trainer.world_reset()
             u = observe(obs)
+            if fast_run is not None and trainer.phase is Phase.RUNNING:
+                fast_run.run_trial(trainer, info)
             while trainer.phase is Phase.RUNNING:
                 u = observe(step(u)[0])
             r = trainer.results[-1]

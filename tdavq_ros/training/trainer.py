@@ -95,6 +95,15 @@ class Trainer:
             return u
         return -1
 
+    def finish_trial(self, end: str, ret: float) -> None:
+        """End the running trial that someone else stepped (the compiled fast path,
+        ``tdavq_ros.fast``): ``end`` is "goal" or "limit", ``ret`` its return. The learner
+        must be where its own steps would have left it; the rest is ``observe``'s ending."""
+        if self.phase is not Phase.RUNNING or end not in ("goal", "limit"):
+            raise RuntimeError(f"finish_trial({end!r}) with no running trial ({self.phase})")
+        self.ret = ret
+        self._end_trial(end)
+
     def world_reset(self) -> None:
         """The world is ready for the next trial: the next observation starts it."""
         if self.phase is Phase.RESETTING:
