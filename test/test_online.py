@@ -714,6 +714,39 @@ def test_lock_step_a_tick_clears_the_silence_a_watchdog_found(tmp_path):
     assert r.session.silent == [] and level(r.session, "inputs") == OK
 
 
+def test_lock_step_silence_counts_from_the_planners_answer_not_its_own_waits(tmp_path):
+    """Lock-step: the sim speaks only after the planner's answer. A tick whose work took 2 s
+    of wall time (a slow checkpoint write at a trial's start) is not the sim's silence: the
+    watchdog right after finds none, and finds it once the sim stays silent for longer than
+    input_timeout after the answer. A period waiting for a hung reset is never silence."""
+    r = Rig(tmp_path, lockstep=True)
+    r.session.activate()
+    observe = r.session.trainer.observe
+
+    def slow(*a, **k):
+        r.wall.t += 2.0  # 4 x input_timeout inside the planner's own tick
+        return observe(*a, **k)
+
+    r.session.trainer.observe = slow
+    assert r.pose() is not None and r.session.trainer.phase is Phase.RUNNING
+    assert not r.session.check_silence() and r.session.trainer.phase is Phase.RUNNING
+    r.wall.t += 0.6  # now the sim has been silent 0.6 s since the answer
+    assert r.session.check_silence() and r.session.trainer.phase is not Phase.RUNNING
+    (tmp_path / "h").mkdir()
+    h = Rig(tmp_path / "h", reset="hang", lockstep=True)
+    h.session.activate()
+    while not h.calls:
+        h.move(h.pose())
+    assert h.session.pending is not None
+    h.wall.t += 60.0
+    assert not h.session.check_silence() and h.session.silent == []
+    h.calls[0].answer(True)  # the reset is done: the waiting period is answered now
+    assert h.session.reset_answered(h.calls[0]) is not None
+    assert not h.session.check_silence()
+    h.pose()  # the next period starts the trial
+    assert h.session.trainer.phase is Phase.RUNNING
+
+
 def test_a_reset_answer_publishes_only_the_period_that_waited_for_it(tmp_path):
     """Real time never has a waiting period: an answer publishes nothing. Lock-step: a failed
     reset (retried) publishes nothing yet; the successful one answers the waiting period with

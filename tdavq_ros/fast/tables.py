@@ -49,6 +49,7 @@ class MazeTables:
         self._xs: list[list[float]] = []
         self.valid = True
         self.arrays: tuple[np.ndarray, ...] = ()
+        self._dyadic: tuple[tuple[int, float], bool] | None = None
 
     def __len__(self) -> int:
         return len(self._pos)
@@ -102,6 +103,7 @@ class MazeTables:
                 self._bump[k].append(bool(bumped))
 
     def _pack(self) -> None:
+        self._dyadic = None
         self.arrays = (
             np.array(self._nxt, dtype=np.int64),
             np.array(self._rew, dtype=np.float64),
@@ -115,6 +117,9 @@ class MazeTables:
         size: then every product and sum in the quantizer's distances is exact in float64
         (at most 2 * (bits + 12) + log2(dim) significant bits), so no evaluation order (BLAS,
         FMA, a loop) can change a nearest-codeword answer."""
-        xs = self.arrays[4]
-        scaled = xs * float(2**bits)
-        return bool(np.all(np.abs(xs) < limit) and np.all(scaled == np.floor(scaled)))
+        if self._dyadic is None or self._dyadic[0] != (bits, limit):
+            xs = self.arrays[4]
+            scaled = xs * float(2**bits)
+            ok = bool(np.all(np.abs(xs) < limit) and np.all(scaled == np.floor(scaled)))
+            self._dyadic = ((bits, limit), ok)  # kept until the tables grow
+        return self._dyadic[1]

@@ -76,6 +76,11 @@ class OnlineSession:
         self.last_tick = -1.0  # lock-step: the clock period of the last tick
         self.reset_mark = -1.0  # lock-step: the period that ended the last trial
         self.pending: float | None = None  # lock-step: a period answered after the reset
+        # lock-step: wall time the last period was answered. The sim speaks only after the
+        # answer, so its silence counts from then: the planner's own waits (a checkpoint
+        # write, a reset) are not the sim's silence, and must not abort a trial on a busy
+        # machine (that made a lock-step run depend on load)
+        self.answered = -1e9
         self.obs_t = 0.0  # when the latest complete observation was seen (move time base)
         self.faults = Faults()
 
@@ -106,6 +111,7 @@ class OnlineSession:
         self.stats.tick(self.period)
         self.silent = []
         v = self._step(stamp)
+        self.answered = self.wall()
         if self.trials.resets.calling:
             # a trial ended and the world is being reset: the sim holds its clock until this
             # period is answered, so answer it once the reset is done (reset_answered); every
@@ -121,7 +127,9 @@ class OnlineSession:
         if self.pending is None or self.trials.resets.calling or not self.active:
             return None
         stamp, self.pending = self.pending, None
-        return self._step(stamp), stamp
+        v = self._step(stamp)
+        self.answered = self.wall()
+        return v, stamp
 
     def tick(self, now: float) -> tuple[float, float] | None:
         """A real-time control tick (None while inactive: nothing is published)."""
@@ -134,10 +142,17 @@ class OnlineSession:
 
     def check_silence(self) -> bool:
         """True (the robot to be stopped, the running trial aborted) while an input is
-        silent; lock-step calls it from a wall-clock watchdog."""
+        silent; lock-step calls it from a wall-clock watchdog. Lock-step counts silence from
+        the later of the input's last message and the planner's last answer, and never while
+        a period waits for the reset (the sim waits for the planner then, not the reverse)."""
         wall = self.wall()
+        if self.lockstep and self.pending is not None:
+            return False
+        since = self.answered if self.lockstep else -1e9
         self.silent = [
-            k for k in self.task.needs if wall - self.heard.get(k, -1e9) > self.s.input_timeout
+            k
+            for k in self.task.needs
+            if wall - max(self.heard.get(k, -1e9), since) > self.s.input_timeout
         ]
         if not self.silent:
             return False
@@ -217,6 +232,7 @@ class OnlineSession:
     def activate(self) -> None:
         self.active = True
         self.heard.clear()  # inputs must be heard anew before anything moves
+        self.answered = -1e9
         self.trials.activate()
 
     def deactivate(self) -> bool:
