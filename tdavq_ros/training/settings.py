@@ -96,7 +96,8 @@ class PlannerSettings:
     )  # fmt: skip
     input_timeout: float = setting(
         1.0, "s (wall clock) of silence on a needed input before stopping (the running trial "
-        "is aborted)", ge=0.001, le=3600.0, runtime=True,
+        "is aborted; lock-step: counted from the planner's last answer)", ge=0.001, le=3600.0,
+        runtime=True,
     )  # fmt: skip
     stale_after: float = setting(
         0.0, "s: reject messages whose stamp is older than this (0 = off)", ge=0.0, le=3600.0,
