@@ -214,6 +214,9 @@ def test_the_fast_path_says_why_it_is_off(monkeypatch):
         assert isinstance(fast.maze_path(world, task, agent, 10), fast.FastMaze)
         tiles = cfg.replace(learner_kind="tiles").make_agent(0)
         assert "TileSarsa" in fast.maze_path(world, task, tiles, 10)
+        wrapped = cfg.make_agent(0)
+        wrapped.step = wrapped.step  # as the peers comparison's timer does
+        assert "wrapped" in fast.maze_path(world, task, wrapped, 10)
         monkeypatch.setenv("TDAVQ_FAST", "0")
         assert fast.maze_path(world, task, agent, 10) == "TDAVQ_FAST=0"
         monkeypatch.delenv("TDAVQ_FAST")

@@ -4,7 +4,8 @@
 the reason it cannot (a string). It can when numba is installed (the ``[fast]`` extra), the
 environment does not say ``TDAVQ_FAST=0``, the world is a deterministic maze (it has ``move``
 and ``pose_of``: ``sim_bridge.maze``), the task is a maze and the learner is exactly a
-``TDAVQ`` or a ``GridLearner``. Anything else runs on the reference path, which is always there.
+``TDAVQ`` or a ``GridLearner`` whose ``step`` nobody wrapped (the peers comparison times it).
+Anything else runs on the reference path, which is always there.
 
 A trial on the fast path: the world's ``reset`` (its random start, as ever) and the trainer's
 ``start_trial`` run in Python; every step until the trial ends runs in ``kernel.run_trial`` over
@@ -67,6 +68,8 @@ def maze_path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | s
         return "the task is not a maze"
     if type(agent) not in (TDAVQ, GridLearner):
         return f"no kernel for the learner {type(agent).__name__}"
+    if "step" in vars(agent):  # someone wraps the step (peers time it): it must be called
+        return "the learner's step is wrapped on the instance"
     return FastMaze(world, task, agent, max_steps)
 
 
