@@ -180,15 +180,16 @@ def status(wd: Path) -> dict[str, str]:
     return result
 
 
-#: mutmut states that count as detected: the tests failed, or ran past mutmut's time limit
-#: (a mutant that makes a wait or a loop endless; the unmutated tests finish in time)
-DETECTED = ("killed", "timeout")
+#: mutmut states that count as detected: the tests failed, ran past mutmut's time limit (a
+#: mutant that makes a wait or a loop endless; the unmutated tests finish in time), or their
+#: process died of a segmentation fault (a mutant that writes past an array's end)
+DETECTED = ("killed", "timeout", "segfault")
 
 
 def score(states: dict[str, str], eq: dict[str, str]) -> tuple[int, int, list[str]]:
     """(killed, non-equivalent, survivors) of one area, over the mutants tested (a run stopped
     early leaves the rest "not checked": they are counted apart, not as survivors); a timeout
-    counts as killed."""
+    or a segfault counts as killed."""
     considered = [m for m in states if m not in eq and states[m] != "not checked"]
     killed = sum(states[m] in DETECTED for m in considered)
     survivors = [m for m in considered if states[m] not in DETECTED]

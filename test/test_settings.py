@@ -159,3 +159,111 @@ def test_cli_flags_come_from_the_schema():
         text=True,
     )
     assert r.returncode == 2 and "--save-every must be an integer in [0, 1000000000]" in r.stderr
+
+
+# -- the schema's own functions, called directly (mutation testing cannot see the calls made
+# -- while the settings classes are defined, at import)
+def test_setting_records_exactly_what_it_is_given():
+    from dataclasses import MISSING
+
+    f = schema.setting(3, "a doc", gt=0.0, le=9.0, runtime=True, param=False, cli="--x")
+    assert f.default == 3 and f.default_factory is MISSING
+    assert f.metadata["spec"] == schema.Spec(
+        doc="a doc", lo=0.0, hi=9.0, lo_open=True, hi_open=False, choices=(), runtime=True,
+        param=False, cli="--x",
+    )  # fmt: skip
+    g = schema.setting("b", "d", ge=1.0, lt=2.0, choices=["a", "b"])
+    assert g.metadata["spec"] == schema.Spec(
+        doc="d", lo=1.0, hi=2.0, lo_open=False, hi_open=True, choices=("a", "b")
+    )
+    assert schema.setting(0, "plain").metadata["spec"] == schema.Spec(doc="plain")
+    spec = schema.Spec(doc="plain")
+    assert (spec.runtime, spec.param, spec.cli) == (False, True, "")
+
+
+@pytest.mark.parametrize(
+    "bounds, ok",
+    [
+        ({"ge": 0, "gt": 0}, False),
+        ({"le": 1, "lt": 1}, False),
+        ({"ge": 0}, True),
+        ({"gt": 0}, True),
+        ({"le": 1}, True),
+        ({"lt": 1}, True),
+        ({"ge": 0, "lt": 1}, True),
+        ({"gt": 0, "le": 1}, True),
+    ],
+)
+def test_setting_takes_one_bound_per_side(bounds, ok):
+    if ok:
+        schema.setting(0.5, "d", **bounds)
+        return
+    with pytest.raises(ValueError) as e:
+        schema.setting(0.5, "d", **bounds)
+    assert str(e.value) == "give one lower bound (ge or gt) and one upper bound (le or lt)"
+
+
+def test_a_categorical_option_is_a_setting_with_its_choices():
+    from tdavq_ros.core.config import CHOICES, _option
+
+    f = _option("tie_break", "first", "ties", runtime=True)
+    assert f.default == "first"
+    assert f.metadata["spec"] == schema.Spec(doc="ties", choices=CHOICES["tie_break"], runtime=True)
+    assert _option("new_q", "init", "q").metadata["spec"].runtime is False
+
+
+def test_range_text_and_coerce_messages_for_every_shape_of_range():
+    up, up_open = schema.Spec(doc="", hi=5.0), schema.Spec(doc="", hi=5.0, hi_open=True)
+    assert (up.range_text(), up_open.range_text()) == ("<= 5.0", "< 5.0")
+    free = schema.Spec(doc="")
+    with pytest.raises(ValueError) as e:
+        schema.coerce("n", "int", free, "x")
+    assert str(e.value) == "n must be an integer, got 'x'"
+    with pytest.raises(ValueError) as e:
+        schema.coerce("n", "int", schema.Spec(doc="", lo=1.0), 0)
+    assert str(e.value) == "n must be an integer >= 1.0, got 0"
+    with pytest.raises(ValueError) as e:
+        schema.coerce("s", "str", free, 3)
+    assert str(e.value) == "s must be a string, got 3"
+    assert schema.coerce("t", "strs", free, ["a", "b"]) == ("a", "b")
+    assert schema.coerce("t", "strs", free, ("c",)) == ("c",)
+    with pytest.raises(ValueError, match="t must be a list of strings"):
+        schema.coerce("t", "strs", free, ["a", 1])
+
+
+def test_kind_refuses_an_unsupported_type_naming_the_setting():
+    from dataclasses import dataclass, fields
+
+    @dataclass(frozen=True)
+    class Odd:
+        xs: list = schema.setting(None, "a list")  # noqa: RUF009
+
+    with pytest.raises(TypeError) as e:
+        schema.kind(fields(Odd)[0])
+    assert str(e.value) == "setting xs: unsupported type 'list'"
+
+
+def test_runtime_names_the_settings_that_may_change_during_a_run():
+    from tdavq_ros.core.config import LearnerConfig
+
+    # read off config.py's declarations (runtime=True): rho and the epsilon schedule
+    want = {"rho", "epsilon_start", "epsilon_end", "epsilon_decay_trials", "epsilon_schedule"}
+    assert schema.runtime(LearnerConfig) == want
+
+
+def test_tile_settings_are_checked_with_their_prefix_and_by_the_learner():
+    from tdavq_ros.core import LearnerConfig
+    from tdavq_ros.core.tiles import TileParams, TileSarsa
+
+    with pytest.raises(ValueError) as e:
+        TileParams(n_tilings=0)
+    assert str(e.value) == "tiles.n_tilings must be an integer >= 1, got 0"
+    cfg = LearnerConfig()
+    with pytest.raises(ValueError, match=r"^tiles\.n_tilings must be an integer >= 1, got 0$"):
+        TileSarsa(cfg, [0.0, 0.0], [1.0, 1.0], [0.5, 0.5], n_tilings=0)
+
+
+def test_defaults_are_each_parameters_declared_default():
+    from tdavq_ros.core.tiles import TileParams
+
+    assert schema.defaults(TileParams) == {"tile": (), "n_tilings": 8, "traces": "replacing"}
