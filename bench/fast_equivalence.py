@@ -20,27 +20,13 @@ from tdavq_ros import fast
 from tdavq_ros.experiments.paper import EXPERIMENTS
 from tdavq_ros.training.runner import train
 
-COUNTERS = ("trial", "total_steps", "td_updates", "appends", "merges")
-
-
-def final_state(agent, world) -> dict:
-    return {
-        "q": agent.q.copy(),
-        "codewords": agent.codewords.copy(),
-        "visits": agent.visits,
-        "eligibility": agent.eligibility,
-        "rng": agent.rng.bit_generator.state,
-        "world_rng": world.np_random.bit_generator.state,
-        "counters": [getattr(agent, k) for k in COUNTERS],
-    }
-
 
 def one(cfg, seed: int, use_fast: bool):
     world = cfg.make_world()
     try:
         t = time.perf_counter()
         agent, res = train(cfg, seed=seed, world=world, use_fast=use_fast)
-        return res, final_state(agent, world), time.perf_counter() - t
+        return res, fast.run_state(agent, world), time.perf_counter() - t
     finally:
         world.close()
 

@@ -28,21 +28,6 @@ MAZE_VARIANTS = [
 ]
 
 
-def state_of(agent, world):
-    """Everything a run leaves in the learner and the world's random stream."""
-    s = {
-        "q": agent.q.copy(),
-        "codewords": agent.codewords.copy(),
-        "visits": agent.visits,
-        "eligibility": agent.eligibility,
-        "rng": agent.rng.bit_generator.state,
-        "world_rng": world.np_random.bit_generator.state,
-    }
-    for k in ("trial", "total_steps", "td_updates", "appends", "merges", "n_cells", "epsilon"):
-        s[k] = getattr(agent, k)
-    return s
-
-
 def assert_same_run(a, b):
     (res_a, st_a), (res_b, st_b) = a, b
     assert len(res_a) == len(res_b)
@@ -61,7 +46,7 @@ def run(cfg, seed, trials, use_fast, **kw):
     world = cfg.make_world()
     try:
         agent, res = train(cfg, seed=seed, trials=trials, world=world, use_fast=use_fast, **kw)
-        return res, state_of(agent, world)
+        return res, fast.run_state(agent, world)
     finally:
         world.close()
 

@@ -73,6 +73,25 @@ def maze_path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | s
     return FastMaze(world, task, agent, max_steps)
 
 
+#: The learner's counters a run leaves behind (``run_state``).
+COUNTERS = ("trial", "total_steps", "td_updates", "appends", "merges", "n_cells", "epsilon")
+
+
+def run_state(agent: Any, world: Any) -> dict[str, Any]:
+    """Everything a run leaves in the learner and in the world's random stream: what two runs
+    on the two paths must agree on (``test/test_fast.py``, ``bench/fast_equivalence.py``)."""
+    s = {
+        "q": agent.q.copy(),
+        "codewords": agent.codewords.copy(),
+        "visits": agent.visits,
+        "eligibility": agent.eligibility,
+        "rng": agent.rng.bit_generator.state,
+        "world_rng": world.np_random.bit_generator.state,
+    }
+    s.update((k, getattr(agent, k)) for k in COUNTERS)
+    return s
+
+
 def _tables_for(world: Any, task: Any, agent: Any) -> MazeTables:
     """The world's tables for this task and state scaling, kept on the world: runs that share
     a world (seeds of one experiment, a benchmark's repeats) explore it once."""

@@ -44,6 +44,39 @@ def _doubled(a, fill):
 
 
 @njit(cache=True)
+def _qrow(q, wslot, wq, c):
+    """TDLearner._qrow: Q(c, .) as it is now (the working set's copy for its rows)."""
+    s = wslot[c]
+    return q[c] if s < 0 else wq[s]
+
+
+@njit(cache=True)
+def _qv(q, wslot, wq, c, u):
+    """_qrow(c)[u]."""
+    return _qrow(q, wslot, wq, c)[u]
+
+
+@njit(cache=True)
+def _row_max(row):
+    """max(row), the first maximum (Python's max over the row)."""
+    best = row[0]
+    for j in range(1, row.shape[0]):
+        if row[j] > best:
+            best = row[j]
+    return best
+
+
+@njit(cache=True)
+def _dist2(x, cc, i):
+    """Codebook.dist2: the squared distance from codeword i to x, summed in order."""
+    d2 = 0.0
+    for j in range(x.shape[0]):
+        d = x[j] - cc[i, j]
+        d2 += d * d
+    return d2
+
+
+@njit(cache=True)
 def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
     """learner.explore, then TDLearner._policy's greedy choice and its tie-break."""
     if ci[EZ] and iv[TOTAL] < iv[EZ_UNTIL]:
@@ -55,12 +88,8 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
             iv[EZ_U] = u
             iv[EZ_UNTIL] = iv[TOTAL] + min(rng.zipf(cf[EZ_MU]), ci[EZ_MAX])
         return u
-    s = wslot[c]
-    row = q[c] if s < 0 else wq[s]
-    best = row[0]
-    for j in range(1, row.shape[0]):
-        if row[j] > best:
-            best = row[j]
+    row = _qrow(q, wslot, wq, c)
+    best = _row_max(row)
     n_ties, first = 0, -1
     for j in range(row.shape[0]):
         if row[j] == best:
@@ -81,13 +110,8 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
 @njit(cache=True)
 def _nearest(x, hint, m, cc, cm2c, cn2, chalf2):
     """Codebook.nearest: the hint test, then the first argmin of ||c||^2 - 2 c.x."""
-    if 0 <= hint < m:
-        d2 = 0.0
-        for j in range(x.shape[0]):
-            d = x[j] - cc[hint, j]
-            d2 += d * d
-        if d2 < chalf2[hint]:
-            return hint
+    if 0 <= hint < m and _dist2(x, cc, hint) < chalf2[hint]:
+        return hint
     if m <= 1:
         return m - 1
     best, arg = np.inf, 0
@@ -127,19 +151,11 @@ def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
     elif ci[CHI_SIGNAL] == CHI_DISC:
         acc = fv[ACC_DISC]
     else:  # td_error
-        s = wslot[c_t]
-        row = q[c_t] if s < 0 else wq[s]
-        rmax = row[0]
-        for j in range(1, row.shape[0]):
-            if row[j] > rmax:
-                rmax = row[j]
-        acc = fv[ACC] + cf[GAMMA] * rmax - row[u_t]
+        row = _qrow(q, wslot, wq, c_t)
+        acc = fv[ACC] + cf[GAMMA] * _row_max(row) - row[u_t]
     if not (acc > cf[CHI] if ci[CHI_SIGNED] else abs(acc) > cf[CHI]):
         return -1, q, visits, wslot, cc, cm2c, cn2, chalf2
-    d2 = 0.0
-    for j in range(x.shape[0]):
-        d = x[j] - cc[c_t, j]
-        d2 += d * d
+    d2 = _dist2(x, cc, c_t)
     if not (d2 > cf[DELTA2] if ci[DELTA_STRICT] else d2 >= cf[DELTA2]):
         return -1, q, visits, wslot, cc, cm2c, cn2, chalf2
     m = iv[M]
@@ -160,12 +176,8 @@ def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
     cn2[m] = n2
     if m:
         dmin = np.inf
-        for i in range(m):
-            d2 = 0.0
-            for j in range(x.shape[0]):
-                d = cc[i, j] - x[j]
-                d2 += d * d
-            d2 = d2 / 4.0
+        for i in range(m):  # ((c - x)^2).sum(): the same squares as (x - c)^2
+            d2 = _dist2(x, cc, i) / 4.0
             if d2 < chalf2[i]:
                 chalf2[i] = d2
             if d2 < dmin:
@@ -175,8 +187,7 @@ def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
         chalf2[m] = np.inf
     iv[M] = m + 1
     if ci[NEW_Q_PARENT]:
-        s = wslot[c_t]
-        q[m] = q[c_t] if s < 0 else wq[s]
+        q[m] = _qrow(q, wslot, wq, c_t)
     else:
         q[m] = cf[Q_INIT]
     visits[m] = 0
@@ -215,13 +226,6 @@ def _td(iv, fv, ci, cf, tau, c, u, q, wslot, wrows, wq, wz):
         fv[ZS] = 1.0
     iv[TD_UPDATES] += 1
     return wrows, wq, wz
-
-
-@njit(cache=True)
-def _qv(q, wslot, wq, c, u):
-    """_qrow(c)[u]."""
-    s = wslot[c]
-    return q[c, u] if s < 0 else wq[s, u]
 
 
 @njit(cache=True)
