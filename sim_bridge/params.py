@@ -54,13 +54,14 @@ class SimSettings:
     cmd_timeout: float = setting(
         0.5, "s: a command older than this is ignored (the robot stops)", ge=0.0, le=3600.0
     )
-    idle_advance: float = setting(
-        0.05, "lockstep: advance the clock after this many wall seconds without a command",
-        ge=0.001, le=60.0,
+    idle_republish: float = setting(
+        0.05, "lockstep: until a planner answers, publish the current period again after this "
+        "many wall seconds without a command (the clock holds)", ge=0.001, le=60.0,
     )  # fmt: skip
     cmd_wait: float = setting(
         5.0, "lockstep: once a planner answers, wait this long (wall s) for its next command "
-        "before advancing without it (a late planner: counted and logged)", ge=0.001, le=3600.0,
+        "before one period passes without it (a late planner: counted and logged)", ge=0.001,
+        le=3600.0,
     )  # fmt: skip
     stamped: bool = setting(True, "expect geometry_msgs/TwistStamped on cmd_vel (false: Twist)")
     frame_id: str = setting("map", "frame of the published pose and wrench")

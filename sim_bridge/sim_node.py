@@ -10,10 +10,13 @@ Two clocks (``mode``):
   fresh command.
 - ``lockstep``: the sim owns time. It publishes ``/clock``; every command stamped with the
   current time takes one world step (zero: none) and advances the clock by ``1 / rate``, then the
-  new observation and the new time are published. If no command comes for ``idle_advance`` wall
-  seconds (start-up, a reset in progress), time advances with the robot holding still. The
-  planner runs with ``use_sim_time`` and its ``control_rate`` equal to ``rate``: one physics step
-  per control tick, no observation missed, as fast as messages go.
+  new observation and the new time are published. Until a planner answers, the clock holds:
+  the current period is published again every ``idle_republish`` wall seconds, so a planner that
+  joins late hears it and its first answer is for the period it saw, however long it took to
+  start. A planner that answered and then stays silent for ``cmd_wait`` is late: one period
+  passes without it (counted and logged) and the clock holds again. The planner runs with
+  ``use_sim_time`` and its ``control_rate`` equal to ``rate``: one physics step per control
+  tick, no observation missed, as fast as messages go.
 """
 
 from __future__ import annotations
@@ -64,10 +67,6 @@ class Sim(Node):
         self.cmd_wall = -1e9
         self.last_cmd_wall = time.monotonic()
         self.in_loop = False  # lock-step: a planner answered the last period
-        # lock-step: a planner has answered once. Until then the periods that pass (every
-        # idle_advance, as many as the planner takes to start: a matter of machine load) keep
-        # the robot's odometry sample, so they draw no noise and the run does not depend on them
-        self.answered = False
         self.late = 0  # lock-step periods advanced without the planner's command
         self.steps = 0
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.SENSOR_QOS
@@ -123,7 +122,7 @@ class Sim(Node):
             self.create_timer(1.0 / self.s.odom_rate, self._publish_odometry)
         if self.lockstep:
             self.create_timer(
-                self.s.idle_advance / 2,
+                self.s.idle_republish / 2,
                 self._idle,
                 clock=STEADY,
             )
@@ -187,7 +186,7 @@ class Sim(Node):
         if self.s.stamped and abs(ros_io.stamp_to_s(msg.header.stamp) - self.t) > 1e-6:
             return  # a command for another tick (late or duplicate): not this step's
         self.last_cmd_wall = self.cmd_wall
-        self.in_loop = self.answered = True
+        self.in_loop = True
         if self.real is not None:
             self.real.command(self.cmd, self.t)
         self._advance()
@@ -213,9 +212,9 @@ class Sim(Node):
                 self.steps += 1
         self.tick += 1
         self.t = 1.0 + self.tick * self.dt
-        # a new odometry sample when due; before the planner's first answer the robot stands
-        # with the sample it has, and the first answered period takes the next one
-        if self.real is not None and self.answered and self.t >= self.odom_next - 1e-9:
+        # a new odometry sample when due (every period passes on a planner's answer, or once
+        # after it fell silent: no period passes before the first answer)
+        if self.real is not None and self.t >= self.odom_next - 1e-9:
             self.obs = self.real.observation(self._range_wanted())
             self.odom_next = self.t + (1.0 / self.s.odom_rate if self.s.odom_rate else 0.0)
         self._publish_truth(contact, moved)
@@ -223,23 +222,31 @@ class Sim(Node):
         self._publish_clock()
 
     def _idle(self) -> None:
-        """Lock-step: advance with the robot holding still when no command comes: after
-        ``idle_advance`` while nobody answers (start-up), after ``cmd_wait`` once a planner
-        answered the last period (it is late: counted and logged, the run is then no longer
-        the headless one)."""
-        wait = self.s.cmd_wait if self.in_loop else self.s.idle_advance
-        if time.monotonic() - self.last_cmd_wall > wait:
-            if self.in_loop:
-                self.late += 1
-                self.get_logger().warn(
-                    f"no command for t = {self.t:.3f} s within cmd_wait = {self.s.cmd_wait} s: "
-                    f"the clock advances without it ({self.late} so far)",
-                    throttle_duration_sec=5.0,
-                )
+        """Lock-step without a command. While nobody answers, the clock holds and the current
+        period is published again every ``idle_republish`` (a planner that joins late hears it).
+        Advancing instead (every 50 ms) made a run depend on start-up time: a first answer
+        later than that was for a period already gone, and the robot started a period after
+        the planner's move began. A planner that answered the last period and stays silent for
+        ``cmd_wait`` is late: one period passes without it (counted and logged; a re-activated
+        or restarted planner then has a period it has not answered) and the clock holds."""
+        now = time.monotonic()
+        if self.in_loop:
+            if now - self.last_cmd_wall <= self.s.cmd_wait:
+                return
+            self.late += 1
+            self.get_logger().warn(
+                f"no command for t = {self.t:.3f} s within cmd_wait = {self.s.cmd_wait} s: "
+                f"the clock advances without it ({self.late} so far)",
+                throttle_duration_sec=5.0,
+            )
             self.in_loop = False
-            self.last_cmd_wall = time.monotonic()
+            self.last_cmd_wall = now
             self.cmd = (0.0, 0.0)
             self._advance()
+        elif now - self.last_cmd_wall > self.s.idle_republish:
+            self.last_cmd_wall = now
+            self._publish_obs()
+            self._publish_clock()
 
     def _realtime_tick(self) -> None:
         now = time.monotonic()

@@ -77,9 +77,10 @@ def test_moves_in_free_space_are_not_read_as_bumps_and_walls_are(runs, row):
 
 
 def test_a_noisy_lock_step_run_does_not_depend_on_wall_clock_time(tmp_path):
-    """Two runs of the noisy base side by side, one activated 2 s later (the sim advances idle
-    periods meanwhile) and writing no checkpoint between trials (its trials never wait for the
-    disk): the same trial log, row for row. Lock-step leaves nothing to the machine's load."""
+    """Two runs of the noisy base side by side, one activated 2 s later (its sim publishes its
+    first period again meanwhile) and writing no checkpoint between trials (its trials never
+    wait for the disk): the same trial log, row for row. Lock-step leaves nothing to the
+    machine's load."""
     task = tmp_path / "room.yaml"
     task.write_text(ROOM)
     sim_row, _ = ROWS["noise 1%"]

@@ -227,6 +227,60 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
     np.testing.assert_array_equal(ros.q, ref.q)
 
 
+def test_lockstep_sim_holds_its_clock_until_answered_and_lets_one_period_pass_when_late(tmp_path):
+    """Nobody answers: the sim publishes its first period again and again and its clock holds,
+    so a first command sent long after (0.6 s, twelve idle_republish) still answers it and
+    takes the step. Then silence: after cmd_wait one period passes without a command (logged
+    as late), and the clock holds at it."""
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from rosgraph_msgs.msg import Clock
+
+    rate, wait = 10.0, 0.5
+    dom = new_domain()
+    sim = start("sim", ["-p", "mode:=lockstep", "-p", f"rate:={rate}", "-p", f"cmd_wait:={wait}",
+                        "-p", "seed:=0"], dom, tmp_path / "sim.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            poses, clocks = [], []
+            node.create_subscription(
+                PoseStamped, "pose",
+                lambda m: poses.append((ros_io.stamp_to_s(m.header.stamp), m.pose.position.y)),
+                ros_io.LOCKSTEP_QOS,
+            )  # fmt: skip
+            node.create_subscription(Clock, "/clock",
+                                     lambda m: clocks.append(ros_io.stamp_to_s(m.clock)),
+                                     ros_io.LOCKSTEP_QOS)  # fmt: skip
+            pub = node.create_publisher(TwistStamped, "cmd_vel", ros_io.LOCKSTEP_QOS)
+            assert spin_until(ex, lambda: poses and pub.get_subscription_count(), 30), sim.output()
+            spin_for(ex, 0.6)
+            held = list(poses)
+            assert len(held) >= 4 and {t for t, _ in held} == {1.0}, held
+            assert set(clocks) == {1.0}, clocks
+            cmd = TwistStamped()
+            cmd.header.stamp = ros_io.s_to_stamp(1.0)
+            cmd.twist.linear.y = 1.0  # North: the world steps (or bumps), and the clock ticks
+            pub.publish(cmd)
+            assert spin_until(ex, lambda: poses[-1][0] > 1.0, 10), poses
+            assert poses[-1][0] == pytest.approx(1.0 + 1.0 / rate)
+            spin_for(ex, wait + 1.0)  # no answer: one period passes after cmd_wait, no more
+    finally:
+        sim.stop()
+    after = sorted({t for t, _ in poses if t > 1.0})
+    assert after == pytest.approx([1.0 + 1.0 / rate, 1.0 + 2.0 / rate]), after
+    from sim_bridge.worlds import from_param_file
+
+    world = from_param_file(str(run_config.config_dir() / "open_maze.yaml"))
+    try:  # the step the late command took: the world's own, from the same seed's start
+        y0 = float(world.reset(seed=0)[0]["pose"][1])
+        y1 = float(world.step(0)[0]["pose"][1])
+    finally:
+        world.close()
+    assert held[0][1] == pytest.approx(y0)
+    assert y1 > y0 and all(y == pytest.approx(y1) for t, y in poses if t > 1.0)
+    assert max(clocks) == pytest.approx(1.0 + 2.0 / rate)
+    assert "no command for t = 1.100 s" in sim.output()
+
+
 def test_sim_publishes_its_world_once_latched(tmp_path):
     """A late subscriber still gets the maze as nav_msgs/OccupancyGrid, in metres, with the
     walls where the world has them."""
