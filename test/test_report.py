@@ -413,6 +413,43 @@ def test_sweep_labels_and_configs():
     assert sweep.sweep_config("open_maze", {}, 1).learner.epsilon_decay_trials == 1
 
 
+def test_the_learner_kind_and_the_tile_size_are_sweep_axes(tiny):
+    """``kind`` picks the learner (the task file's grid sets its cells and the tile coder's
+    box), ``tile_cells`` the tile width in grid cells; each refused where it cannot apply."""
+    assert sweep.parse_sets(["kind=grid,tiles", "tile_cells=2,5"]) == {
+        "kind": ["grid", "tiles"], "tile_cells": [2.0, 5.0]}  # fmt: skip
+    for bad, words in [
+        ("kind=dqn", "--set kind: kind must be one of tdavq, grid, tiles; got 'dqn'"),
+        ("tile_cells=-1", "--set tile_cells: "),
+        ("tile_cells=x", "--set tile_cells: 'x' is not a number"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            sweep.parse_sets([bad])
+        assert str(e.value).startswith(words), (bad, str(e.value))
+    base = sweep.run_config.load("critical_maze")
+    assert base.learner_kind == "tdavq"
+    cfg = sweep.sweep_config("critical_maze", {"kind": "grid", "gamma": 0.99}, None)
+    assert (cfg.learner_kind, cfg.learner.gamma) == ("grid", 0.99)
+    assert type(cfg.make_agent(0)).__name__ == "GridLearner"
+    cell = base.grid["cell"]  # the task file's: 0.5 m
+    assert cell == (0.5, 0.5)
+    t = sweep.sweep_config("critical_maze", {"kind": "tiles", "tile_cells": 5.0}, None)
+    assert t.tiles["tile"] == (2.5, 2.5)
+    agent = t.make_agent(0)
+    assert type(agent).__name__ == "TileSarsa"
+    # 2.5 m tiles over the box, in scaled units: the coder's tile is 2.5 / scale
+    np.testing.assert_allclose(agent.coder.tile, np.array([2.5, 2.5]) / base.learner.scale)
+    plain = sweep.sweep_config("critical_maze", {"kind": "tiles"}, None)
+    assert plain.tiles == base.tiles  # no tile_cells: the task file's tiles
+    with pytest.raises(ValueError, match="tile_cells applies to kind=tiles, not grid"):
+        sweep.sweep_config("critical_maze", {"kind": "grid", "tile_cells": 2.0}, None)
+    with pytest.raises(ValueError, match="tile_cells applies to kind=tiles, not tdavq"):
+        sweep.sweep_config("critical_maze", {"tile_cells": 2.0}, None)
+    with pytest.raises(ValueError, match="kind=grid needs the task file's grid: low, high, cell"):
+        sweep.sweep_config(tiny, {"kind": "grid"}, None)  # its file has no grid section
+    assert sweep.sweep_config(tiny, {"tile_cells": 0.0}, None).learner_kind == "tdavq"
+
+
 def test_median_range_leaves_out_what_was_not_measured():
     assert sweep.median_range([1, 2, 4], "{:.0f}") == "2 (1–4)"
     assert sweep.median_range([3.0, 3.0], "{:.2f}") == "3.00"

@@ -3,8 +3,10 @@
     tdavq sweep critical_maze --set rho=0.01,0.05,0.2 --set merge_every=100,500 --seeds 10
 
 ``--set name=v1,v2,...`` names a learner setting (``rho``, ``delta``, ``chi``, ``bump_rule``, ...;
-numbers or a named choice), a run setting (``merge_every``, ``max_steps``) or a task reward
-(``step_reward``, ``bump_penalty``, ``goal_reward``); every combination
+numbers or a named choice), a run setting (``merge_every``, ``max_steps``), a task reward
+(``step_reward``, ``bump_penalty``, ``goal_reward``), the learner ``kind`` (``tdavq``, ``grid``,
+``tiles``: the task file's ``grid`` section sets the grid and the tile coder's box) or the tile
+size ``tile_cells`` (tiles this many grid cells wide in every dimension); every combination
 runs ``--seeds`` seeds of ``--trials`` trials (default: the task file's) on a backend. Each run
 writes ``<out>/<setting>/seed<k>/{metrics.csv, checkpoint.npz, summary.json}``; ``--resume``
 keeps finished runs. The table has, per setting: seeds solved, last-100 success, final steps,
@@ -31,9 +33,23 @@ from tdavq_ros.experiments.runs import describe, finished_run, train_run
 from tdavq_ros.training import run_config
 from tdavq_ros.training.tasks import TaskParams
 
-#: What ``--set`` may name: a learner setting, a run setting (the budget is ``--trials``) or a
-#: task reward, each with its declaration (type, range, choices) from the schema.
+
+@dataclasses.dataclass(frozen=True)
+class TileSize:
+    """The sweep's tile size: a multiple of the grid cell (``tiles.tile`` is a vector)."""
+
+    tile_cells: float = schema.setting(
+        0.0, "tile coding: tiles this many grid cells wide in every dimension (0: the task "
+        "file's tiles.tile)", ge=0.0,
+    )  # fmt: skip
+
+
+#: What ``--set`` may name: a learner setting, a run setting (the budget is ``--trials``), a
+#: task reward, the learner kind or the tile size, each with its declaration (type, range,
+#: choices) from the schema.
 SWEEPABLE: dict[str, tuple[str, Any, Any]] = {
+    **{n: ("kind", f, sp) for n, (f, sp) in schema.params(run_config.LearnerKind).items()},
+    **{n: ("tiles", f, sp) for n, (f, sp) in schema.params(TileSize).items()},
     **{n: ("learner", f, sp) for n, (f, sp) in schema.params(LearnerConfig).items()},
     **{n: ("run", f, sp) for n, (f, sp) in schema.params(run_config.RunParams).items()
        if n != "trials"},
@@ -88,6 +104,15 @@ def sweep_config(task: str, setting: dict[str, Any], trials: int | None) -> run_
     learner = {k: v for k, v in setting.items() if group[k] == "learner"}
     cfg = cfg.replace(**run, task=dataclasses.replace(cfg.task, **task_changes))
     cfg = cfg.with_learner(**learner)
+    if "kind" in setting:
+        cfg = cfg.replace(learner_kind=setting["kind"])
+    if setting.get("tile_cells"):
+        if cfg.learner_kind != "tiles":
+            raise ValueError(f"tile_cells applies to kind=tiles, not {cfg.learner_kind}")
+        k = setting["tile_cells"]
+        cfg = cfg.replace(tiles={**cfg.tiles, "tile": tuple(k * c for c in cfg.grid["cell"])})
+    if cfg.learner_kind != "tdavq" and set(cfg.grid) != {"low", "high", "cell"}:
+        raise ValueError(f"kind={cfg.learner_kind} needs the task file's grid: low, high, cell")
     if trials:
         cfg = cfg.replace(trials=trials).with_learner(
             epsilon_decay_trials=max(
