@@ -747,6 +747,21 @@ def test_lock_step_silence_counts_from_the_planners_answer_not_its_own_waits(tmp
     assert h.session.trainer.phase is Phase.RUNNING
 
 
+def test_a_lock_step_planner_activated_beside_a_silent_sim_finds_it_silent(tmp_path):
+    """Activation forgets every earlier message and answer: with no period heard since, the
+    watchdog finds every needed input silent at once; the first period's observation ends it."""
+    r = Rig(tmp_path, lockstep=True)
+    r.session.activate()
+    assert r.session.check_silence()
+    assert r.session.silent == list(r.session.task.needs)
+    assert r.pose() is not None  # the first period: heard and answered
+    assert not r.session.check_silence() and r.session.silent == []
+    r.wall.t += 0.4  # under input_timeout (0.5 s) since the answer
+    assert not r.session.check_silence()
+    r.wall.t += 0.2
+    assert r.session.check_silence()
+
+
 def test_a_reset_answer_publishes_only_the_period_that_waited_for_it(tmp_path):
     """Real time never has a waiting period: an answer publishes nothing. Lock-step: a failed
     reset (retried) publishes nothing yet; the successful one answers the waiting period with

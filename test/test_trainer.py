@@ -135,6 +135,34 @@ def test_abort_ends_the_trial_without_learning():
     assert tr.phase is Phase.RESETTING and tr.abort_trial() is False
 
 
+def test_finish_trial_ends_a_trial_someone_else_stepped_as_observe_would():
+    """The compiled path steps a trial itself and hands its end back: the same result row as
+    observe's ending (success from the end, the return given); refused, naming the call, with
+    no running trial or an end that is not goal or limit."""
+    a, task = agent(), Task(BOX)
+    tr = Trainer(a, task, max_steps=100, budget=3)
+    tr.observe(pose(0.5, 0.5))
+    tr.observe(pose(1.5, 0.5))  # one learner step, as the kernel would have taken
+    with pytest.raises(RuntimeError) as e:
+        tr.finish_trial("aborted", 0.0)
+    assert str(e.value) == (
+        "finish_trial('aborted') needs a running trial and an end of 'goal' or 'limit' "
+        "(phase: RUNNING)"
+    )
+    assert tr.phase is Phase.RUNNING and tr.results == []  # nothing ended
+    tr.finish_trial("goal", 2.5)
+    r = tr.results[-1]
+    assert (r.trial, r.steps, r.success, r.end, r.ret) == (1, 1, True, "goal", 2.5)
+    assert tr.phase is Phase.RESETTING and a.trial == 1
+    with pytest.raises(RuntimeError, match=r"finish_trial\('limit'\) .*\(phase: RESETTING\)"):
+        tr.finish_trial("limit", 0.0)
+    tr.world_reset()
+    tr.observe(pose(0.5, 0.5))
+    tr.finish_trial("limit", -1.0)
+    r = tr.results[-1]
+    assert (r.trial, r.steps, r.success, r.end, r.ret) == (2, 0, False, "limit", -1.0)
+
+
 @pytest.mark.parametrize("task, stop", [("open_maze", 13), ("open_maze", 1), ("peg_in_hole", 9)])
 def test_resume_at_a_trial_boundary_ends_bit_identical(tmp_path, task, stop):
     """Stopped after ``stop`` trials and resumed from its checkpoint, a run ends exactly as one

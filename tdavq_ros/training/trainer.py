@@ -100,7 +100,10 @@ class Trainer:
         ``tdavq_ros.fast``): ``end`` is "goal" or "limit", ``ret`` its return. The learner
         must be where its own steps would have left it; the rest is ``observe``'s ending."""
         if self.phase is not Phase.RUNNING or end not in ("goal", "limit"):
-            raise RuntimeError(f"finish_trial({end!r}) with no running trial ({self.phase})")
+            raise RuntimeError(
+                f"finish_trial({end!r}) needs a running trial and an end of 'goal' or 'limit' "
+                f"(phase: {self.phase.name})"
+            )
         self.ret = ret
         self._end_trial(end)
 
