@@ -46,6 +46,20 @@ def test_walls_block_and_bump_is_reported(open_maze):
     assert w.step(S)[4]["bump"] and w.step(W)[4]["bump"]  # outer walls
 
 
+def test_the_pose_is_reported_in_metres_on_both_axes(open_maze):
+    """Positions live in world units, the observation in metres: x and y each times the unit
+    (0.5 m in the task file), from reset, from a step and from pose_of alike."""
+    w = open_maze
+    assert w.unit == 0.5
+    obs, _ = w.reset(options={"start": (0.5, 2.5)})
+    np.testing.assert_array_equal(obs["pose"], [0.25, 1.25])
+    np.testing.assert_array_equal(w.pose_of(3.5, 1.5), [1.75, 0.75])
+    x, y, bumped = w.move(0.5, 2.5, 0)  # North, as step takes it
+    obs = w.step(0)[0]
+    np.testing.assert_array_equal(obs["pose"], [x * 0.5, y * 0.5])
+    assert (x, y, bumped) == (0.5, 3.5, False)
+
+
 def test_barrier_blocks_and_opening_is_passable(critical):
     w = critical
     w.reset(options={"start": (20.5, 13.5)})  # just below the barrier (y 14..15)
