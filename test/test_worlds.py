@@ -58,6 +58,10 @@ def test_the_pose_is_reported_in_metres_on_both_axes(open_maze):
     obs = w.step(0)[0]
     np.testing.assert_array_equal(obs["pose"], [x * 0.5, y * 0.5])
     assert (x, y, bumped) == (0.5, 3.5, False)
+    # move changes nothing: West from (3.5, 2.5) goes on, East stops at wall A (x 4..5)
+    assert w.move(3.5, 2.5, W) == (2.5, 2.5, False)
+    assert w.move(3.5, 2.5, E) == (3.5, 2.5, True)
+    np.testing.assert_array_equal(w.pos, [0.5, 3.5])
 
 
 def test_barrier_blocks_and_opening_is_passable(critical):
