@@ -747,6 +747,14 @@ def test_lock_step_silence_counts_from_the_planners_answer_not_its_own_waits(tmp
     assert h.session.trainer.phase is Phase.RUNNING
 
 
+def test_an_online_session_keeps_a_bounded_window_of_trial_results(tmp_path):
+    """A node may run for days: its trainer keeps the last ONLINE_RESULTS trials in memory
+    (the trial log on disk keeps every row)."""
+    from tdavq_ros.training.start import ONLINE_RESULTS
+
+    assert Rig(tmp_path).session.trainer.keep_results == ONLINE_RESULTS
+
+
 def test_a_lock_step_planner_activated_beside_a_silent_sim_finds_it_silent(tmp_path):
     """Activation forgets every earlier message and answer: with no period heard since, the
     watchdog finds every needed input silent at once; the first period's observation ends it."""

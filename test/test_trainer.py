@@ -135,6 +135,32 @@ def test_abort_ends_the_trial_without_learning():
     assert tr.phase is Phase.RESETTING and tr.abort_trial() is False
 
 
+def test_an_online_trainer_keeps_a_bounded_window_of_results():
+    """keep_results k: after every trial ``results`` ends with the latest trials in order and
+    holds between k and 2k of them (None keeps all, as a headless run returns them); an
+    online run keeps at least the 100 its status and progress read."""
+    from tdavq_ros.training.start import ONLINE_RESULTS
+
+    a, task = agent(), Task(BOX)
+    tr = Trainer(a, task, max_steps=1, keep_results=3)
+    for n in range(1, 21):
+        tr.observe(pose(0.5, 0.5))
+        tr.observe(pose(1.5, 0.5))  # the step limit: the trial ends
+        tr.world_reset()
+        got = [r.trial for r in tr.results]
+        assert got == list(range(n - len(got) + 1, n + 1)), (n, got)
+        assert min(n, 3) <= len(got) <= 6, (n, got)
+    every = Trainer(agent(), task, max_steps=1)
+    for _ in range(20):
+        every.observe(pose(0.5, 0.5))
+        every.observe(pose(1.5, 0.5))
+        every.world_reset()
+    assert [r.trial for r in every.results] == list(range(1, 21))
+    with pytest.raises(ValueError, match="keep_results must be >= 1 or None, got 0"):
+        Trainer(agent(), task, max_steps=1, keep_results=0)
+    assert ONLINE_RESULTS >= 100
+
+
 def test_finish_trial_ends_a_trial_someone_else_stepped_as_observe_would():
     """The compiled path steps a trial itself and hands its end back: the same result row as
     observe's ending (success from the end, the return given); refused, naming the call, with

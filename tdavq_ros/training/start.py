@@ -20,6 +20,9 @@ from .tasks import Task
 from .trainer import Trainer
 from .trial_log import TrialLog
 
+#: trial results an online run keeps in memory (it reads the last 100; the log has them all)
+ONLINE_RESULTS = 1000
+
 
 def npz_path(path: str | Path) -> Path:
     p = Path(path)
@@ -77,4 +80,5 @@ def open_trainer(
         log=log,
         saver=saver,
         save_every=s.save_every,
+        keep_results=ONLINE_RESULTS,
     )

@@ -52,16 +52,23 @@ class Trainer:
         saver: Autosaver | None = None,
         save_every: int = PlannerSettings.save_every,
         extra_state: Callable[[], dict[str, Any]] | None = None,
+        keep_results: int | None = None,
     ) -> None:
         """``budget``: stop (DONE) once the learner has finished this many trials in all
         (None: never). ``saver`` writes every ``save_every`` trials (0: only when asked) and
-        at the budget's end; ``extra_state`` gives JSON saved beside the learner."""
+        at the budget's end; ``extra_state`` gives JSON saved beside the learner.
+        ``keep_results``: ``results`` holds at least the last this many trials and at most
+        twice as many (None: every trial, as a headless run returns them; an online run that
+        goes on for days keeps its memory bounded, the trial log on disk has every row)."""
         self.agent, self.task = agent, task
         self.max_steps = max_steps
         self.merge_every = merge_every
         self.budget = budget
         self.log, self.saver, self.save_every = log, saver, save_every
         self.extra_state = extra_state
+        if keep_results is not None and keep_results < 1:
+            raise ValueError(f"keep_results must be >= 1 or None, got {keep_results}")
+        self.keep_results = keep_results
         self.phase = Phase.DONE if self._over() else Phase.WAITING
         self.results: list[TrialResult] = []
         self.ret = 0.0  # return of the running trial
@@ -188,6 +195,9 @@ class Trainer:
             end,
         )
         self.results.append(r)
+        keep = self.keep_results
+        if keep is not None and len(self.results) > 2 * keep:
+            del self.results[:-keep]  # amortised: one cut every `keep` trials
         if self.log is not None:
             self.log.append(r)
         done = self._over()
