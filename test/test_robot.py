@@ -275,8 +275,13 @@ def test_reset_that_never_answers_is_retried_reported_and_recovers(tmp_path):
             assert diag(diags[-1], "reset")[0] == 0
     finally:
         pl.stop()
-    gaps = np.diff(calls[:4])  # timeout + back-off 0.25, 0.5, 1 s
-    assert gaps == pytest.approx([0.55, 0.8, 1.3], abs=0.15), gaps
+    # timeout 0.3 + back-off 0.25, 0.5, 1 s. A call never comes much before its time (the
+    # arrival of the one before may have been late by some of the slack), and may come later
+    # on a busy machine (a 0.05 s poll, the executor): 0.1 s early to 0.4 s late. A constant
+    # back-off (0.55 each) or a quadrupling one (0.55, 1.3, 4.3) fails both ways.
+    gaps = np.diff(calls[:4])
+    want = np.array([0.55, 0.8, 1.3])
+    assert np.all(gaps >= want - 0.1) and np.all(gaps <= want + 0.4), gaps
 
 
 def test_operator_mode_waits_for_continue(tmp_path):

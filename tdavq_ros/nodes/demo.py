@@ -41,8 +41,11 @@ def _start(module: str, ros_args: list[str], log: Path, env: dict[str, str]) -> 
     )
 
 
-def _stop_all(procs: list[subprocess.Popen], timeout: float = 1.5) -> None:
-    """SIGINT to every process at once, then SIGKILL whatever still runs after ``timeout``."""
+def _stop_all(procs: list[subprocess.Popen], timeout: float = 10.0) -> None:
+    """SIGINT to every process at once, then SIGKILL whatever still runs after ``timeout``.
+    A healthy node stops in well under a second; the planner's last checkpoint (a write with
+    fsync) and the recorder's last flush can take seconds on a busy machine, and a kill before
+    them loses the last trial (seen at 1.5 s beside two CPU-bound processes)."""
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
