@@ -387,6 +387,9 @@ def test_sweep_settings_are_parsed_and_bad_ones_named():
         ("merge_every=1.5", "--set merge_every: '1.5' is not a number"),
         ("bump_rule=nope", "--set bump_rule: "),
         ("rho=-1", "--set rho: "),
+        ("kind=dqn", "--set kind: kind must be one of tdavq, grid, tiles; got 'dqn'"),
+        ("tile_cells=-1", "--set tile_cells: "),
+        ("tile_cells=x", "--set tile_cells: 'x' is not a number"),
     ]:
         with pytest.raises(ValueError) as e:
             sweep.parse_sets([bad])
@@ -418,14 +421,7 @@ def test_the_learner_kind_and_the_tile_size_are_sweep_axes(tiny):
     box), ``tile_cells`` the tile width in grid cells; each refused where it cannot apply."""
     assert sweep.parse_sets(["kind=grid,tiles", "tile_cells=2,5"]) == {
         "kind": ["grid", "tiles"], "tile_cells": [2.0, 5.0]}  # fmt: skip
-    for bad, words in [
-        ("kind=dqn", "--set kind: kind must be one of tdavq, grid, tiles; got 'dqn'"),
-        ("tile_cells=-1", "--set tile_cells: "),
-        ("tile_cells=x", "--set tile_cells: 'x' is not a number"),
-    ]:
-        with pytest.raises(ValueError) as e:
-            sweep.parse_sets([bad])
-        assert str(e.value).startswith(words), (bad, str(e.value))
+    # (a bad kind or tile_cells is refused with the other bad --set values, above)
     base = sweep.run_config.load("critical_maze")
     assert base.learner_kind == "tdavq"
     cfg = sweep.sweep_config("critical_maze", {"kind": "grid", "gamma": 0.99}, None)

@@ -111,7 +111,7 @@ def sweep_config(task: str, setting: dict[str, Any], trials: int | None) -> run_
             raise ValueError(f"tile_cells applies to kind=tiles, not {cfg.learner_kind}")
         k = setting["tile_cells"]
         cfg = cfg.replace(tiles={**cfg.tiles, "tile": tuple(k * c for c in cfg.grid["cell"])})
-    if cfg.learner_kind != "tdavq" and set(cfg.grid) != {"low", "high", "cell"}:
+    if run_config.lacks_grid(cfg.learner_kind, cfg.grid):
         raise ValueError(f"kind={cfg.learner_kind} needs the task file's grid: low, high, cell")
     if trials:
         cfg = cfg.replace(trials=trials).with_learner(

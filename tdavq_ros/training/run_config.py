@@ -131,6 +131,12 @@ class LearnerKind:
         check(self, "learner.")
 
 
+def lacks_grid(kind: str, grid: dict[str, Any]) -> bool:
+    """A grid or tile-coding learner without all of ``grid.low``, ``grid.high`` and
+    ``grid.cell`` (its cells and the tile coder's box)."""
+    return kind in ("grid", "tiles") and set(grid) != {"low", "high", "cell"}
+
+
 #: The task-file groups: ``<group>.<name>`` -> the dataclasses that declare them.
 GROUPS: dict[str, tuple[type, ...]] = {
     "task": (TaskParams,),
@@ -190,7 +196,7 @@ class RunConfig:
             for k, v in given.items():
                 if len(v) != t.dim:
                     raise ValueError(f"grid.{k} must be a list of {t.dim} numbers, got {list(v)}")
-            if kind in ("grid", "tiles") and set(given) != {"low", "high", "cell"}:
+            if lacks_grid(kind, given):
                 raise ValueError(f"learner.kind {kind} needs grid.low, grid.high and grid.cell")
             tiles = build(TileParams, groups["tiles"], "parameter", "tiles.")
             if tiles.tile and len(tiles.tile) != t.dim:
