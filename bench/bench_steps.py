@@ -1,13 +1,15 @@
 """Per-step cost of each reproduction experiment, headless: us per step over a short run, on the
-reference path and (mazes, numba installed) the compiled fast path side by side.
+reference path and (numba installed) the compiled fast path side by side.
 
     .venv/bin/python bench/bench_steps.py [--repeat 3] [--only fig5,grid-maze]
 
 Prints one line per experiment and path (its first variant, seed 0, a fixed number of trials at
 the experiment's own settings) with the median over repeats, the two paths alternating within
 each repeat; then the fast path's speed-up. The kernel is compiled (or loaded from numba's
-cache) by a warm-up run first, outside the timing. To compare two versions of the code, run it
-from each checkout in turn (PYTHONPATH=<checkout>) on the same machine state.
+cache) by a warm-up run first, outside the timing. For the peg, PyBullet's bare step is timed
+too (``stepSimulation`` alone, inside the same kind of run: random actions from the peg's
+starts), and the fast path's step is given as a multiple of it. To compare two versions of the
+code, run it from each checkout in turn (PYTHONPATH=<checkout>) on the same machine state.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+
+import numpy as np
+import pybullet as pb
 
 from tdavq_ros import fast
 from tdavq_ros.experiments.paper import EXPERIMENTS
@@ -29,6 +34,25 @@ def per_step(cfg, trials: int, use_fast: bool, world) -> float:
     return (time.perf_counter() - t) / sum(r.steps for r in res) * 1e6
 
 
+def bare_physics_step(world, steps: int = 20000, trial: int = 600) -> float:
+    """us per ``pb.stepSimulation`` of the peg world alone, the peg driven by random actions
+    and reset every ``trial`` steps (each call timed on its own; the rest is outside)."""
+    rng = np.random.default_rng(0)
+    world.reset(seed=0)
+    cid, total = world._cid, 0.0
+    for i in range(steps):
+        if i % trial == 0:
+            world.reset()
+        dx, dy = world._moves[int(rng.integers(8))]
+        pb.resetBaseVelocity(world.peg, [dx / world.params.dt, dy / world.params.dt, 0.0],
+                             [0.0, 0.0, 0.0], physicsClientId=cid)  # fmt: skip
+        t = time.perf_counter()
+        pb.stepSimulation(physicsClientId=cid)
+        total += time.perf_counter() - t
+        world._read()
+    return total / steps * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -40,7 +64,8 @@ def main() -> None:
         cfg = EXPERIMENTS[name].variants[0].config(False)
         paths = [False]
         worlds = {False: cfg.make_world()}
-        if fast.available() and cfg.task.kind == "maze":
+        taken = fast.path(worlds[False], cfg.make_task(), cfg.make_agent(0), cfg.max_steps)
+        if not isinstance(taken, str):
             paths.append(True)
             worlds[True] = cfg.make_world()
             t = time.perf_counter()  # compile or load the kernel, explore the world's tables
@@ -48,9 +73,12 @@ def main() -> None:
             print(f"{name:10s} fast path set-up (kernel, tables) {time.perf_counter() - t:.2f} s")
         train(cfg, seed=0, trials=1, use_fast=False, world=worlds[False])  # warm the ray memo
         times: dict[bool, list[float]] = {p: [] for p in paths}
+        bare: list[float] = []
         for _ in range(args.repeat):
             for p in paths:
                 times[p].append(per_step(cfg, TRIALS[name], p, worlds[p]))
+            if cfg.task.kind == "peg":
+                bare.append(bare_physics_step(worlds[False]))
         for w in worlds.values():
             w.close()
         for p in paths:
@@ -63,6 +91,10 @@ def main() -> None:
         if len(paths) == 2:
             ratios = [r / f for r, f in zip(times[False], times[True])]
             print(f"{name:10s} speed-up  {statistics.median(ratios):.1f}x (median of paired runs)")
+        if bare:
+            b = statistics.median(bare)
+            print(f"{name:10s} PyBullet's bare step {b:.2f} us; the fast path's step is "
+                  f"{statistics.median(times[paths[-1]]) / b:.2f}x it")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Full-length check that the compiled fast path reproduces the reference path exactly: every
-maze experiment of the reproduction at its full settings, on both paths, compared trial by
-trial and in the final learner (Q, codewords, visits, traces, counters, both random streams).
+experiment of the reproduction (mazes and peg) at its full settings, on both paths, compared
+trial by trial and in the final learner (Q, codewords, visits, traces, counters, both random
+streams).
 
     .venv/bin/python bench/fast_equivalence.py [--seeds 0,1] [--only fig5,grid-maze]
 
@@ -61,8 +62,6 @@ def main() -> int:
             continue
         for v in exp.variants:
             cfg = v.config(False)
-            if cfg.task.kind != "maze":
-                continue
             for seed in seeds:
                 ref, fst = one(cfg, seed, False), one(cfg, seed, True)
                 diff = differences(ref, fst)

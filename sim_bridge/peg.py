@@ -281,6 +281,16 @@ class PegInHoleWorld(BulletWorld):
         truncated = self.steps >= self.params.max_steps
         return self._obs(), 0.0, False, truncated, self._info(bump)
 
+    def fast_step(self, action: int) -> tuple[float, float, float, float, float]:
+        """``step(action)`` for the compiled fast path (``tdavq_ros.fast``), whose kernel
+        checks its own actions: the same physics and step count, and of the observation only
+        what the task reads, as floats equal to ``_obs``'s: tip x, y (m), Fx, Fy (N), Mz (N m)."""
+        self.push(*self._moves[action])
+        self.steps += 1
+        L = self.unit
+        fx, fy, mz = self._wrench
+        return self._tx * L, self._ty * L, fx * L, fy * L, mz * L * L
+
     def push(self, dx: float, dy: float) -> bool:
         """One physics step towards the tip + (dx, dy) units (the workspace limits clamp it):
         the arm's velocity for it, the contacts solved. True when a limit clamped the move

@@ -1,10 +1,11 @@
 """The compiled fast path (tdavq_ros.fast) gives the reference path's numbers, bit for bit.
 
 Each comparison trains the same configuration and seed twice, once stepping world.step,
-task.step and learner.step in Python (use_fast=False) and once in the numba kernel, and then
-compares everything a run leaves behind: the trial log, Q, the codewords, visits, traces, every
-counter and both random streams. The expected values are the reference path's own outputs: an
-independent computation of the same thing, since the kernel shares no code with it.
+task.step and learner.step in Python (use_fast=False) and once in the numba kernel (whole maze
+trials over tables; peg steps beside PyBullet), and then compares everything a run leaves
+behind: the trial log, Q, the codewords, visits, traces, every counter and both random streams.
+The expected values are the reference path's own outputs: an independent computation of the
+same thing, since the kernel shares no code with it.
 """
 
 from __future__ import annotations
@@ -56,19 +57,20 @@ def both(cfg, seed, trials, **kw):
     (the kernel's own count of the steps it ran)."""
     ref = run(cfg, seed, trials, False, **kw)
     taken = []
-    real = fast.FastMaze.run_trial
+    cls = fast.FastMaze if cfg.task.kind == "maze" else fast.FastPeg
+    real = cls.run_trial
 
-    def counted(self, trainer, info):
+    def counted(self, trainer, info, obs):
         before = self.steps
-        ok = real(self, trainer, info)
+        ok = real(self, trainer, info, obs)
         taken.append(self.steps - before if ok else 0)
         return ok
 
-    fast.FastMaze.run_trial = counted
+    cls.run_trial = counted
     try:
         fst = run(cfg, seed, trials, True, **kw)
     finally:
-        fast.FastMaze.run_trial = real
+        cls.run_trial = real
     assert taken == [r.steps for r in fst[0]], "some trials ran on the reference path"
     return ref, fst
 
@@ -120,7 +122,7 @@ def test_the_grid_control_and_faithful_reading_agree_and_the_kernel_took_the_ste
     world = cfg.make_world()
     try:
         agent = cfg.make_agent(5)
-        path = fast.maze_path(world, cfg.make_task(), agent, cfg.max_steps)
+        path = fast.path(world, cfg.make_task(), agent, cfg.max_steps)
         assert isinstance(path, fast.FastMaze), path
     finally:
         world.close()
@@ -146,67 +148,250 @@ def test_a_resumed_fast_run_equals_an_uninterrupted_reference_run(tmp_path):
     assert_same_run((ref[0][12:], ref[1]), res2)
 
 
-def test_numbas_generator_draws_numpys_stream():
-    """The kernel's premise: numba's Generator methods give NumPy's values from the same bit
-    generator and leave it in the same state (random, integers, zipf interleaved)."""
+def test_the_kernels_pcg64_draws_numpys_stream():
+    """The kernel's premise: its PCG64 and its random, integers and zipf give NumPy's values
+    from the same state and leave the Generator in NumPy's state (interleaved; a half-used
+    32-bit word at the start; integers(1), which draws nothing; a range whose Lemire rejection
+    bites about half the time; the full 32-bit range)."""
     from numba import njit
 
+    from tdavq_ros.fast import rng
+
+    ops = [
+        ("random", None), ("integers", 8), ("zipf", 0), ("integers", 3), ("integers", 1),
+        ("integers", 2**31 + 1), ("integers", 2**32),
+    ]  # fmt: skip
+
     @njit
-    def draws(rng, n, mu):
+    def draws(rs, n, mu):
         out = np.empty(n)
         for i in range(n):
-            k = i % 4
+            k = i % 7
             if k == 0:
-                out[i] = rng.random()
+                out[i] = rng.random(rs)
             elif k == 1:
-                out[i] = rng.integers(0, 4)
+                out[i] = rng.integers(rs, 8)
             elif k == 2:
-                out[i] = rng.zipf(mu)
+                out[i] = rng.zipf(rs, mu)
+            elif k == 3:
+                out[i] = rng.integers(rs, 3)
+            elif k == 4:
+                out[i] = rng.integers(rs, 1)
+            elif k == 5:
+                out[i] = rng.integers(rs, 2**31 + 1)
             else:
-                out[i] = rng.integers(0, 3)
+                out[i] = rng.integers(rs, 2**32)
         return out
 
-    for mu in (1.5, 2.0):
-        a, b = np.random.default_rng(11), np.random.default_rng(11)
-        got = draws(a, 4000, mu)
-        want = np.empty(4000)
-        for i in range(4000):
-            k = i % 4
-            if k == 0:
-                want[i] = b.random()
-            elif k == 1:
-                want[i] = b.integers(4)
-            elif k == 2:
-                want[i] = b.zipf(mu)
-            else:
-                want[i] = b.integers(3)
+    for seed, mu in ((11, 1.2), (12345, 2.0)):
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        a.integers(5, dtype=np.uint32), b.integers(5, dtype=np.uint32)  # half a word left
+        assert a.bit_generator.state["has_uint32"] == 1
+        rs = rng.pack(a)
+        got = draws(rs, 7000, mu)
+        want = np.empty(7000)
+        for i in range(7000):
+            name, n = ops[i % 7]
+            want[i] = b.random() if n is None else b.zipf(mu) if n == 0 else b.integers(n)
+        rng.unpack(rs, a)
         assert np.array_equal(got, want)
         assert a.bit_generator.state == b.bit_generator.state
+    with pytest.raises(TypeError, match="PCG64"):
+        rng.pack(np.random.Generator(np.random.MT19937(0)))
+
+
+PEG_VARIANTS = [
+    (name, i)
+    for name, exp in EXPERIMENTS.items()
+    for i, v in enumerate(exp.variants)
+    if run_config.load(v.task).task.kind == "peg"
+]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize(("exp", "vi"), PEG_VARIANTS)
+def test_every_peg_experiment_runs_the_same_on_both_paths(exp, vi, seed):
+    """TD-AVQ and the grid on the peg at the paper's settings, 25 trials (about 15 000 steps
+    of PyBullet each), two seeds: the states are not dyadic, so this is where the distances'
+    order of summation and the stream's order are tested; and the kernel took every step."""
+    cfg = EXPERIMENTS[exp].variants[vi].config(False)
+    ref, fst = both(cfg, seed, 25)
+    assert_same_run(ref, fst)
+    assert sum(r.steps for r in ref[0]) > 10_000
+
+
+def test_peg_growth_and_appends_run_the_same_on_both_paths():
+    """chi 0 on the TD error, delta 0: the peg's codebook passes 64 codewords and the working
+    set 16 rows inside trials, so the kernel asks for room and gets it from Python."""
+    cfg = run_config.load("peg_in_hole").replace(max_steps=300, merge_every=0)
+    cfg = cfg.with_learner(chi=0.0, delta=0.0, chi_test="magnitude", chi_signal="td_error")
+    ref, fst = both(cfg, 3, 8)
+    assert ref[1]["n_cells"] > 64
+    assert_same_run(ref, fst)
+
+
+def test_a_refused_peg_state_raises_the_reference_error_on_both_paths():
+    """A state limit of 40 (scaled: x beyond 40 units): seed 1 starts inside it and walks out
+    of it in its second trial. Both paths raise the learner's own error naming the value,
+    inside that step (the learner is still in its trial), after the same steps, and leave the
+    same learner and the same trial log behind."""
+    cfg = run_config.load("peg_in_hole").replace(max_steps=400)
+    cfg = cfg.with_learner(state_limit=40.0)
+    out = []
+    for use_fast in (False, True):
+        world, agent = cfg.make_world(), cfg.make_agent(1)
+        try:
+            with pytest.raises(ValueError, match="out of range") as e:
+                train(cfg, seed=1, trials=20, agent=agent, world=world, use_fast=use_fast)
+            assert agent.in_trial and agent.trial == 1
+            out.append((str(e.value), fast.run_state(agent, world)))
+        finally:
+            world.close()
+    (msg_ref, st_ref), (msg_fast, st_fast) = out
+    assert msg_ref == msg_fast and "component 0" in msg_ref
+    assert_same_run(([], st_ref), ([], st_fast))
 
 
 def test_the_fast_path_says_why_it_is_off(monkeypatch):
     peg = run_config.load("peg_in_hole")
     world = peg.make_world()
     try:
-        reason = fast.maze_path(world, peg.make_task(), peg.make_agent(0), 10)
-        assert isinstance(reason, str) and "maze" in reason
+        task = peg.make_task()
+        assert isinstance(fast.path(world, task, peg.make_agent(0), 10), fast.FastPeg)
+        reason = fast.path(object(), task, peg.make_agent(0), 10)
+        assert isinstance(reason, str) and "fast_step" in reason
+        other = peg.make_agent(0)
+        other.rng = np.random.Generator(np.random.MT19937(0))
+        assert "PCG64" in fast.path(world, task, other, 10)
     finally:
         world.close()
     cfg = _small()
     world = cfg.make_world()
     try:
         task, agent = cfg.make_task(), cfg.make_agent(0)
-        assert isinstance(fast.maze_path(world, task, agent, 10), fast.FastMaze)
+        assert isinstance(fast.path(world, task, agent, 10), fast.FastMaze)
+        assert "tabular maze" in fast.path(object(), task, agent, 10)
         tiles = cfg.replace(learner_kind="tiles").make_agent(0)
-        assert "TileSarsa" in fast.maze_path(world, task, tiles, 10)
+        assert "TileSarsa" in fast.path(world, task, tiles, 10)
         wrapped = cfg.make_agent(0)
         wrapped.step = wrapped.step  # as the peers comparison's timer does
-        assert "wrapped" in fast.maze_path(world, task, wrapped, 10)
+        assert "wrapped" in fast.path(world, task, wrapped, 10)
         monkeypatch.setenv("TDAVQ_FAST", "0")
-        assert fast.maze_path(world, task, agent, 10) == "TDAVQ_FAST=0"
+        assert fast.path(world, task, agent, 10) == "TDAVQ_FAST=0"
         monkeypatch.delenv("TDAVQ_FAST")
         monkeypatch.setattr(fast, "_k", None)
         monkeypatch.setattr(fast, "_MISSING", "numba is not installed")
-        assert "numba" in fast.maze_path(world, task, agent, 10)
+        assert "numba" in fast.path(world, task, agent, 10)
     finally:
         world.close()
+
+
+def test_long_states_stay_on_the_reference_path():
+    """NumPy sums 8 or more squared differences pairwise, the kernel in order: a TD-AVQ over
+    such states must not take the kernel (the grid, which sums nothing, may)."""
+    from tdavq_ros.core.config import LearnerConfig
+    from tdavq_ros.core.grid import GridLearner
+    from tdavq_ros.core.tdavq import TDAVQ
+
+    cfg = _small()
+    world, task = cfg.make_world(), cfg.make_task()
+    try:
+        for dim, ok in ((7, True), (8, False)):
+            lc = LearnerConfig(dim=dim, n_actions=4, scale=(1.0,) * dim)
+            got = fast.path(world, task, TDAVQ(lc, 0), 10)
+            assert isinstance(got, fast.FastMaze) if ok else "8 or more" in got
+        lc = LearnerConfig(dim=8, n_actions=4, scale=(1.0,) * 8)
+        grid = GridLearner(lc, [0.0] * 8, [1.0] * 8, [0.5] * 8, 0)
+        assert isinstance(fast.path(world, task, grid, 10), fast.FastMaze)
+    finally:
+        world.close()
+
+
+class ScriptedPeg:
+    """A peg world that plays a fixed list of observations (x, y m; Fx, Fy N; Mz N m) from
+    the start of every trial, whatever the actions: the values can sit exactly on the task's
+    and the learner's boundaries, which PyBullet's poses never do."""
+
+    def __init__(self, script):
+        self.script = script
+        self.np_random = np.random.default_rng(0)
+        self.i = 0
+
+    def reset(self, *, seed=None, options=None):
+        self.i = 0
+        return self._obs(self.script[0]), {"position": self.script[0][:2]}
+
+    @staticmethod
+    def _obs(o):
+        return {"pose": np.array(o[:2]), "wrench": np.array(o[2:])}
+
+    def fast_step(self, action):
+        assert type(action) is int and 0 <= action < 8, action
+        self.i += 1
+        return self.script[self.i]
+
+    def step(self, action):
+        return self._obs(self.fast_step(action)), 0.0, False, False, {}
+
+    def close(self):
+        pass
+
+
+def _scripted(last):
+    """The peg's task (half a step: 0.0025 m; inserted at y = -0.02 m) and a state limit that
+    Mz = +-3 N m reaches exactly: moves of exactly half a step (not bumps) between bumps, forces
+    beyond both ends of the grid's two bins per axis, the limit itself; then ``last``."""
+    cfg = run_config.load("peg_in_hole").replace(max_steps=200, merge_every=3)
+    cfg = cfg.with_learner(state_limit=3.0 * (1.0 / cfg.task.torque_scale), chi=0.2, delta=0.2)
+    h = 0.5 * cfg.task.step * cfg.task.unit  # Task: half a step
+    loop = [
+        (h, 0.05, 60.0, 0.0, 3.0),  # dx = h: not a bump; Mz at +limit
+        (h, 0.05, -60.0, 0.0, -3.0),  # a bump; Mz at -limit
+        (0.0, 0.05, 0.0, 60.0, 1.0),
+        (0.0, 0.05, 0.0, -60.0, 0.0),
+        (0.0, 0.06, -41.0, 39.0, -0.5),
+    ]
+    script = [(0.0, 0.05, 0.0, 0.0, 0.0), *(loop * 12), last]
+    return cfg, script
+
+
+@pytest.mark.parametrize("kind", ["tdavq", "grid"])
+def test_peg_boundaries_judge_alike_on_both_paths(kind):
+    """The scripted world's trial ends exactly at the insertion depth (the goal, not a bump);
+    eight trials on each path agree in everything."""
+    cfg, script = _scripted((0.0, -(cfg_depth := 4.0 * 0.005), 0.0, 0.0, 0.0))
+    assert cfg_depth == cfg.task.insert_depth * cfg.task.unit  # Task's own product
+    cfg = cfg.replace(learner_kind=kind)
+    taken = fast.path(ScriptedPeg(script), cfg.make_task(), cfg.make_agent(2), cfg.max_steps)
+    assert isinstance(taken, fast.FastPeg), taken
+    runs = []
+    for use_fast in (False, True):
+        world, agent = ScriptedPeg(script), cfg.make_agent(2)
+        _, res = train(cfg, seed=2, trials=8, agent=agent, world=world, use_fast=use_fast)
+        runs.append((res, fast.run_state(agent, world)))
+    assert [r.end for r in runs[0][0]] == ["goal"] * 8
+    assert runs[0][0][0].steps == len(script) - 1
+    assert_same_run(*runs)
+
+
+def test_a_state_just_below_the_limit_is_refused_on_both_paths():
+    cfg, script = _scripted((0.0, 0.05, 0.0, 0.0, -3.0000000001))
+    msgs = []
+    for use_fast in (False, True):
+        world, agent = ScriptedPeg(script), cfg.make_agent(2)
+        with pytest.raises(ValueError, match="component 4") as e:
+            train(cfg, seed=2, trials=3, agent=agent, world=world, use_fast=use_fast)
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1]
+
+
+def test_a_maze_with_states_that_round_runs_the_same_on_both_paths():
+    """A state scale of 0.3 m: no scaled state is a short binary fraction, so the distances
+    round, and the kernel's sums in order must be NumPy's (before the exact distances, such
+    a run had to stay on the reference path)."""
+    cfg = _small(chi=0.2, scale=(0.3, 0.3))
+    x = cfg.make_agent(0).scale_state([0.5, 1.5])
+    assert x[0] * 2**20 != np.floor(x[0] * 2**20)
+    ref, fst = both(cfg, 7, 30)
+    assert ref[1]["appends"] > 10
+    assert_same_run(ref, fst)

@@ -19,13 +19,19 @@ class Codebook:
     within half the distance from the hint's codeword to its own nearest neighbour, no other
     codeword can be nearer (triangle inequality), so the O(m) search is skipped. The answer is
     the same as brute force in every case; only the cost changes.
+
+    The search compares exact squared distances, each summed over the dimensions in order
+    (NumPy's sum is sequential below 8 terms). It once used ``||c||^2 - 2 c.x``, one BLAS
+    product: BLAS sums in an order of its own, which differs between CPUs, and the identity
+    rounds differently from the distance itself, so two states nearly equidistant from two
+    codewords could go to the farther one. Exact sums in a fixed order are the rule of Eq. 6 as
+    written and are what the compiled kernel computes (``tdavq_ros.fast``).
     """
 
     def __init__(self, dim: int, capacity: int = 64) -> None:
         self.dim = int(dim)
         self._c = np.zeros((max(capacity, 1), self.dim))
-        self._m2c = np.zeros((max(capacity, 1), self.dim))
-        self._n2 = np.zeros(max(capacity, 1))  # squared norms of codewords
+        self._d = np.zeros((max(capacity, 1), self.dim))  # scratch: differences, squared
         self._half2 = np.full(max(capacity, 1), np.inf)  # (nn distance / 2)^2 per codeword
         self._tmp = np.zeros(max(capacity, 1))
         self._rows: list[list[float]] = []  # the codewords as Python lists, for dist2
@@ -48,10 +54,10 @@ class Codebook:
             return hint
         if m <= 1:
             return m - 1
-        # ||c||^2 - 2 c.x  has the same argmin as ||c - x||^2 (_m2c holds -2c)
-        m2c, n2, t = self._views
-        np.dot(m2c, np.asarray(xs), out=t)
-        t += n2
+        c, d, t = self._views
+        np.subtract(c, xs, out=d)
+        np.multiply(d, d, out=d)
+        np.add.reduce(d, axis=1, out=t)
         return int(t.argmin())
 
     def dist2(self, i: int, xs: np.ndarray | list[float]) -> float:
@@ -69,8 +75,6 @@ class Codebook:
         if m == self._c.shape[0]:
             self._grow()
         self._c[m] = xs
-        self._m2c[m] = -2.0 * xs
-        self._n2[m] = float(xs @ xs)
         if m:
             d2 = ((self._c[:m] - xs) ** 2).sum(axis=1) / 4.0
             np.minimum(self._half2[:m], d2, out=self._half2[:m])
@@ -88,14 +92,11 @@ class Codebook:
         cw = np.asarray(codewords, dtype=float).reshape(-1, self.dim)
         cap = max(self._c.shape[0], len(cw))
         self._c = np.zeros((cap, self.dim))
-        self._m2c = np.zeros((cap, self.dim))
-        self._n2 = np.zeros(cap)
+        self._d = np.zeros((cap, self.dim))
         self._half2 = np.full(cap, np.inf)
         self._tmp = np.zeros(cap)
         self.m = len(cw)
         self._c[: self.m] = cw
-        self._m2c[: self.m] = -2.0 * cw
-        self._n2[: self.m] = (cw**2).sum(axis=1)
         if self.m > 1:
             d2 = pairwise_dist2(cw)
             np.fill_diagonal(d2, np.inf)
@@ -107,14 +108,13 @@ class Codebook:
     def _refresh_views(self) -> None:
         """Slices of the first m rows, made once per change (a slice costs ~0.2 us a step)."""
         m = self.m
-        self._views = (self._m2c[:m], self._n2[:m], self._tmp[:m])
+        self._views = (self._c[:m], self._d[:m], self._tmp[:m])
 
     def _grow(self) -> None:
         cap = 2 * self._c.shape[0]
         for name, fill in (
             ("_c", 0.0),
-            ("_m2c", 0.0),
-            ("_n2", 0.0),
+            ("_d", 0.0),
             ("_half2", np.inf),
             ("_tmp", 0.0),
         ):

@@ -1,18 +1,26 @@
-"""The compiled headless fast path: whole maze trials in one numba call, the same numbers.
+"""The compiled headless fast path: maze trials and peg steps in numba, the same numbers.
 
-``maze_path(world, task, agent, max_steps)`` returns a ``FastMaze`` when a run can take it, or
-the reason it cannot (a string). It can when numba is installed (the ``[fast]`` extra), the
-environment does not say ``TDAVQ_FAST=0``, the world is a deterministic maze (it has ``move``
-and ``pose_of``: ``sim_bridge.maze``), the task is a maze and the learner is exactly a
-``TDAVQ`` or a ``GridLearner`` whose ``step`` nobody wrapped (the peers comparison times it).
-Anything else runs on the reference path, which is always there.
+``path(world, task, agent, max_steps)`` returns a ``FastMaze`` or a ``FastPeg`` when a run can
+take the fast path, or the reason it cannot (a string). It can when numba is installed (the
+``[fast]`` extra), the environment does not say ``TDAVQ_FAST=0``, the learner is exactly a
+``TDAVQ`` (states of fewer than 8 dimensions) or a ``GridLearner`` whose ``step`` nobody wrapped
+(the peers comparison times it) and draws from PCG64 (``default_rng``), and the world is one
+the kernel can drive: a deterministic maze (``move`` and ``pose_of``: ``sim_bridge.maze``) or
+the peg (``fast_step``: ``sim_bridge.peg``). Anything else runs on the reference path, which
+is always there.
 
 A trial on the fast path: the world's ``reset`` (its random start, as ever) and the trainer's
-``start_trial`` run in Python; every step until the trial ends runs in ``kernel.run_trial`` over
-tables of the world and the task (``tables.py``), on the learner's own arrays, drawing from the
-learner's own random generator; then the trainer ends the trial in Python (merge, log, save).
-The result is the reference path's, bit for bit: every action, reward, codeword and Q value
-(``test/test_fast.py`` compares whole runs of every maze experiment).
+``start_trial`` run in Python; then
+
+- maze: every step until the trial ends runs in one call, ``kernel.run_trial``, over tables of
+  the world and the task (``tables.py``);
+- peg: each step is the world's PyBullet step (``fast_step``, five floats back) and one call
+  of ``kernel.peg_step``, which does the task's and the learner's work;
+
+on the learner's own arrays, drawing from the learner's own random stream (``rng.py``); then
+the trainer ends the trial in Python (merge, log, save). The result is the reference path's,
+bit for bit: every action, reward, codeword and Q value (``test/test_fast.py`` compares whole
+runs of every experiment of the reproduction, and ``bench/fast_equivalence.py`` full ones).
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from .tables import MazeTables, TooLarge
 
 try:  # the [fast] extra
     from . import kernel as _k
+    from . import rng
 except ImportError as e:  # pragma: no cover - depends on the environment
     _k = None
     _MISSING = f"numba is not installed ({e}): pip install 'tdavq_ros[fast]'"
@@ -55,22 +64,31 @@ def wanted() -> bool:
     return os.environ.get("TDAVQ_FAST", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
-def maze_path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | str:
+def path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | FastPeg | str:
     """A fast path for this run, or why there is none. ``task``: a task object of the run's
-    parameters that the tables may step (not the trainer's own)."""
+    parameters that the fast path may step (not the trainer's own)."""
     if _k is None:
         return _MISSING
     if not wanted():
         return "TDAVQ_FAST=0"
-    if not (hasattr(world, "move") and hasattr(world, "pose_of")):
-        return f"the world ({type(world).__name__}) is not a tabular maze"
-    if getattr(task.params, "kind", None) != "maze":
-        return "the task is not a maze"
     if type(agent) not in (TDAVQ, GridLearner):
         return f"no kernel for the learner {type(agent).__name__}"
     if "step" in vars(agent):  # someone wraps the step (peers time it): it must be called
         return "the learner's step is wrapped on the instance"
-    return FastMaze(world, task, agent, max_steps)
+    if type(agent.rng.bit_generator) is not np.random.PCG64:
+        return f"the kernel steps PCG64, not {type(agent.rng.bit_generator).__name__}"
+    if type(agent) is TDAVQ and agent.config.dim >= 8:
+        return "states of 8 or more dimensions: NumPy would sum their distances pairwise"
+    kind = getattr(task.params, "kind", None)
+    if kind == "maze":
+        if not (hasattr(world, "move") and hasattr(world, "pose_of")):
+            return f"the world ({type(world).__name__}) is not a tabular maze"
+        return FastMaze(world, task, agent, max_steps)
+    if kind == "peg":
+        if not hasattr(world, "fast_step"):
+            return f"the world ({type(world).__name__}) has no fast_step for the peg"
+        return FastPeg(world, task, agent, max_steps)
+    return f"no kernel for the task {kind!r}"
 
 
 #: The learner's counters a run leaves behind (``run_state``).
@@ -103,16 +121,15 @@ def _tables_for(world: Any, task: Any, agent: Any) -> MazeTables:
     return cache[key]
 
 
-class FastMaze:
-    """Runs the steps of maze trials in the compiled kernel (module notes)."""
+class _Kernel:
+    """What both paths share: the configuration as the kernel's arrays, and the learner's
+    state moved into the kernel's arrays before a trial's steps and back after them."""
 
-    def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
+    def __init__(self, agent: Any, max_steps: int) -> None:
         self.agent = agent
-        self.tables = _tables_for(world, task, agent)
         self.max_steps = int(max_steps)
         cfg = agent.config
         self.avq = type(agent) is TDAVQ
-        self._cellof = np.zeros(1, dtype=np.int64)
         self.ci = np.array(
             [
                 cfg.n_actions,
@@ -136,29 +153,9 @@ class FastMaze:
             [cfg.gamma, agent._gl, cfg.alpha, cfg.chi, cfg.delta**2, cfg.q_init, cfg.ez_mu]
         )
         self.steps = 0  # steps run in the kernel
-        self.off = ""  # set when a table turned out unusable: the reference path runs
 
-    def run_trial(self, trainer: Any, info: dict[str, Any]) -> bool:
-        """Run the trial the trainer has just started (from ``info["position"]``) to its end,
-        and end it in the trainer. False (nothing changed) when the fast path cannot take it:
-        the caller steps it on the reference path."""
-        if self.off:
-            return False
-        try:
-            p = self.tables.ensure(info["position"])
-        except TooLarge as e:
-            self.off = str(e)
-            return False
-        t = self.tables
-        if not t.valid:
-            self.off = "a reachable state or reward would be refused"
-            return False
-        if self.avq and not t.dyadic():
-            self.off = "states are not dyadic (the quantizer's sums might round)"
-            return False
-        if not self.avq and len(self._cellof) != len(t):
-            quant = self.agent._quantize
-            self._cellof = np.array([quant(x, -1) for x in t.arrays[4].tolist()], dtype=np.int64)
+    def _load(self, trainer: Any) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray]:
+        """(iv, fv, the eight arrays, the random stream) of the trial the trainer started."""
         a = self.agent
         k = _k
         iv = np.zeros(12, dtype=np.int64)
@@ -168,28 +165,31 @@ class FastMaze:
         iv[k.EZ_U], iv[k.EZ_UNTIL], iv[k.TD_UPDATES], iv[k.APPENDS] = (
             a.ez_u, a.ez_until, a.td_updates, a.appends,
         )  # fmt: skip
-        iv[k.NW], iv[k.POS] = len(a._wrows), p
-        fv = np.array([a.acc_reward, a.acc_discounted, a.disc_pow, a._zs, trainer.ret, a.epsilon])
+        iv[k.NW] = len(a._wrows)
+        fv = np.array(
+            [a.acc_reward, a.acc_discounted, a.disc_pow, a._zs, trainer.ret, a.epsilon, 0.0, 0.0]
+        )
         wslot = np.full(a._q.shape[0], -1, dtype=np.int64)
         wrows = np.full(a._wq.shape[0], -1, dtype=np.int64)
         for c, s in a._wslot.items():
             wslot[c] = s
             wrows[s] = c
         if self.avq:
-            cb = a.codebook
-            iv[k.M] = m0 = cb.m
-            arrays = (cb._c, cb._m2c, cb._n2, cb._half2)
+            iv[k.M] = a.codebook.m
+            cc, chalf2 = a.codebook._c, a.codebook._half2
         else:
-            m0 = 0
-            arrays = (np.zeros((1, a.config.dim)), np.zeros((1, a.config.dim)), np.zeros(1),
-                      np.zeros(1))  # fmt: skip
-        nxt, rew, term, bmp, xs = t.arrays
-        out = k.run_trial(
-            iv, fv, self.ci, self.cf, nxt, rew, term, bmp, xs, self._cellof,
-            a._q, a._visits, wslot, wrows, a._wq, a._wz, *arrays, a.rng,
-        )  # fmt: skip
-        q, visits, wslot, wrows, wq, wz, cc, cm2c, cn2, chalf2 = out
-        # -- the learner's Python state, as the reference steps would have left it -----------
+            cc, chalf2 = np.zeros((1, a.config.dim)), np.zeros(1)
+        arrays = [a._q, a._visits, wslot, wrows, a._wq, a._wz, cc, chalf2]
+        if k.full(iv, self.ci, a._q, a._wq, cc):
+            arrays = list(k.grow(iv, self.ci, self.cf, *arrays))
+        return iv, fv, arrays, rng.pack(a.rng)
+
+    def _store(self, iv: np.ndarray, fv: np.ndarray, arrays: Any, rs: np.ndarray) -> str:
+        """The learner's Python state as the reference steps would have left it; the trial's
+        end ("goal", "limit" or "" while it runs)."""
+        a = self.agent
+        k = _k
+        q, visits, wslot, wrows, wq, wz, cc, chalf2 = arrays
         a._q, a._visits = q, visits
         if wq is not a._wq:
             a._wq, a._wz = wq, wz
@@ -207,18 +207,102 @@ class FastMaze:
             cb = a.codebook
             m = int(iv[k.M])
             if cc is not cb._c:
-                cb._c, cb._m2c, cb._n2, cb._half2 = cc, cm2c, cn2, chalf2
+                cb._c, cb._half2 = cc, chalf2
+                cb._d = np.zeros_like(cc)
                 cb._tmp = np.zeros(cc.shape[0])
-            if m != m0:
-                cb._rows.extend(cc[m0:m].tolist())
+            if m != cb.m:
+                cb._rows.extend(cc[cb.m : m].tolist())
                 cb.m = m
                 cb._half2l = chalf2[:m].tolist()
                 cb._refresh_views()
-        end = "goal" if iv[k.END] == k.GOAL else "limit"
+        rng.unpack(rs, a.rng)
+        self.steps += int(iv[k.TRIAL_STEPS])
+        end = {k.GOAL: "goal", k.LIMIT: "limit"}.get(int(iv[k.END]), "")
         if end == "goal":
             a.in_trial = False
-        self.steps += int(iv[k.TRIAL_STEPS])
-        p_end = t._pos[int(iv[k.POS])]
+        return end
+
+
+class FastMaze(_Kernel):
+    """Runs whole maze trials in the compiled kernel, over the world's tables (module notes)."""
+
+    def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
+        super().__init__(agent, max_steps)
+        self.tables = _tables_for(world, task, agent)
+        self._cellof = np.zeros(1, dtype=np.int64)
+        self.off = ""  # set when a table turned out unusable: the reference path runs
+
+    def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any = None) -> bool:
+        """Run the trial the trainer has just started (from ``info["position"]``) to its end,
+        and end it in the trainer. False (nothing changed) when the fast path cannot take it:
+        the caller steps it on the reference path."""
+        if self.off:
+            return False
+        try:
+            p = self.tables.ensure(info["position"])
+        except TooLarge as e:
+            self.off = str(e)
+            return False
+        t = self.tables
+        if not t.valid:
+            self.off = "a reachable state or reward would be refused"
+            return False
+        if not self.avq and len(self._cellof) != len(t):
+            quant = self.agent._quantize
+            self._cellof = np.array([quant(x, -1) for x in t.arrays[4].tolist()], dtype=np.int64)
+        iv, fv, arrays, rs = self._load(trainer)
+        iv[_k.POS] = p
+        nxt, rew, term, bmp, xs = t.arrays
+        out = _k.run_trial(iv, fv, self.ci, self.cf, nxt, rew, term, bmp, xs, self._cellof,
+                           *arrays, rs)  # fmt: skip
+        end = self._store(iv, fv, out, rs)
+        p_end = t._pos[int(iv[_k.POS])]
         trainer.task.reset({"pose": t.world.pose_of(*p_end)})  # the task's last pose
-        trainer.finish_trial(end, float(fv[k.RET]))
+        trainer.finish_trial(end, float(fv[_k.RET]))
+        return True
+
+
+class FastPeg(_Kernel):
+    """Runs peg trials one compiled step at a time beside the world's PyBullet step
+    (``world.fast_step``: the physics of ``world.step``, the observation as five floats)."""
+
+    def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
+        super().__init__(agent, max_steps)
+        self.world = world
+        self.tf = np.array([*task.peg_rule(), agent._limit, *agent._inv_list])
+        self.xb = np.zeros(agent.config.dim)
+        if self.avq:
+            self.axes = np.zeros((1, 4))
+        else:  # UniformGrid._axes: (low, cell, last index, stride) per dimension
+            self.axes = np.array(agent.grid._axes, dtype=float)
+
+    def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any) -> bool:
+        """Step the trial the trainer has just started (from the observation ``obs``) to its
+        end, and end it in the trainer. Raises the learner's ValueError for a refused state,
+        where the reference path raises it."""
+        k = _k
+        iv, fv, arrays, rs = self._load(trainer)
+        fv[k.PREV_X], fv[k.PREV_Y] = float(obs["pose"][0]), float(obs["pose"][1])
+        q, visits, wslot, wrows, wq, wz, cc, chalf2 = arrays
+        args = (iv, fv, self.ci, self.cf, self.tf, self.xb, self.axes)
+        peg_step, world_step = k.peg_step, self.world.fast_step
+        u = int(iv[k.U_T])
+        while True:
+            o = world_step(u)
+            u = peg_step(*o, *args, q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)
+            if u >= 0:
+                continue
+            if u != k.NEED_ROOM:
+                break
+            q, visits, wslot, wrows, wq, wz, cc, chalf2 = k.grow(
+                iv, self.ci, self.cf, q, visits, wslot, wrows, wq, wz, cc, chalf2
+            )
+            u = int(iv[k.U_T])
+        end = self._store(iv, fv, (q, visits, wslot, wrows, wq, wz, cc, chalf2), rs)
+        trainer.task.reset({"pose": np.array(o[:2]), "wrench": np.array(o[2:])})
+        trainer.ret = float(fv[k.RET])
+        if u == k.REFUSED:
+            self.agent._scaled(list(o))  # raises the reference's error, naming the value
+            raise AssertionError(f"the kernel refused a state the learner takes: {o}")
+        trainer.finish_trial(end, trainer.ret)
         return True

@@ -1,16 +1,17 @@
-"""One trial of Fig. 3 over maze tables, compiled with numba: ``TDLearner.step`` and the
-trainer's running branch, line for line, on the learner's own arrays.
+"""Fig. 3's step compiled with numba: ``TDLearner.step`` and the trainer's running branch, line
+for line, on the learner's own arrays; whole maze trials over the world's tables
+(``run_trial``) and single peg steps beside PyBullet (``peg_step``).
 
 Read beside ``core/learner.py`` and ``core/tdavq.py``: each block below names the method it
 mirrors. The arithmetic is the same IEEE operations in the same order (no fastmath, so LLVM
-contracts nothing into an FMA), the random draws are the same calls on the same
-``numpy.random.Generator`` (numba draws from its bit generator and ports NumPy's algorithms;
-``test_fast`` checks the streams agree), and arrays grow at the same moments to the same sizes.
-The one place an order could differ is the quantizer's dot products (BLAS in the reference):
-``tables.MazeTables.dyadic`` makes them exact, so the order cannot matter.
+contracts nothing into an FMA): the quantizer's squared distances are summed over the
+dimensions in order, as NumPy's sum does below 8 terms (``fast`` refuses longer states). The
+random draws are the same draws from the learner's own PCG64 stream (``rng.py``), and arrays
+grow by doubling as the reference's do.
 
 State crosses the boundary as arrays: ``iv`` (ints) and ``fv`` (floats) at the indices below,
-``ci``/``cf`` the configuration. Arrays that may grow come back in the returned tuple.
+``ci``/``cf`` the configuration, ``rs`` the random stream. A step needs room for one more
+codeword and one more working-set row; ``run_trial`` makes it, ``peg_step`` asks for it.
 """
 
 from __future__ import annotations
@@ -18,17 +19,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .rng import integers, random, zipf
+
 # iv: integer state
 C_T, U_T, TOTAL, TRIAL_STEPS, EZ_U, EZ_UNTIL, TD_UPDATES, APPENDS, M, NW, POS, END = range(12)
-# fv: float state
-ACC, ACC_DISC, DISC_POW, ZS, RET, EPS = range(6)
+# fv: float state (PREV_X, PREV_Y: the peg task's last pose, m)
+ACC, ACC_DISC, DISC_POW, ZS, RET, EPS, PREV_X, PREV_Y = range(8)
 # ci: integer configuration
 (N_ACT, TERMINAL_TD, TD_ACC, BUMP_RULE, HOLD, EZ, TIE_FIRST, CHI_SIGNAL, CHI_SIGNED,
  DELTA_STRICT, NEW_Q_PARENT, EZ_MAX, MAX_STEPS, AVQ) = range(14)  # fmt: skip
 # cf: float configuration
 GAMMA, GL, ALPHA, CHI, DELTA2, Q_INIT, EZ_MU = range(7)
+# tf: the peg task and the learner's state scaling (INV: 5 entries from there)
+HALF_STEP2, INSERT, GOAL_R, BUMP_R, STEP_R, LIMIT_X, INV = range(7)
 # END values
 RUNNING, GOAL, LIMIT = 0, 1, 2
+# peg_step's returns below 0
+ENDED, REFUSED, NEED_ROOM = -1, -2, -3
 BUMP_HOLD, BUMP_REDRAW, BUMP_SELF_TD = 0, 1, 2
 CHI_ACC, CHI_DISC, CHI_TD = 0, 1, 2
 RENORM = 1e-100  # learner._RENORM
@@ -68,7 +75,8 @@ def _row_max(row):
 
 @njit(cache=True)
 def _dist2(x, cc, i):
-    """Codebook.dist2: the squared distance from codeword i to x, summed in order."""
+    """Codebook.dist2 and the rows of Codebook.nearest: the squared distance from codeword i
+    to x, summed in order."""
     d2 = 0.0
     for j in range(x.shape[0]):
         d = x[j] - cc[i, j]
@@ -77,16 +85,16 @@ def _dist2(x, cc, i):
 
 
 @njit(cache=True)
-def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
+def _policy(iv, fv, ci, cf, q, wslot, wq, c, rs):
     """learner.explore, then TDLearner._policy's greedy choice and its tie-break."""
     if ci[EZ] and iv[TOTAL] < iv[EZ_UNTIL]:
         return iv[EZ_U]
     eps = fv[EPS]
-    if eps > 0.0 and rng.random() < eps:
-        u = rng.integers(0, ci[N_ACT])
+    if eps > 0.0 and random(rs) < eps:
+        u = integers(rs, ci[N_ACT])
         if ci[EZ]:  # ez_duration
             iv[EZ_U] = u
-            iv[EZ_UNTIL] = iv[TOTAL] + min(rng.zipf(cf[EZ_MU]), ci[EZ_MAX])
+            iv[EZ_UNTIL] = iv[TOTAL] + min(zipf(rs, cf[EZ_MU]), ci[EZ_MAX])
         return u
     row = _qrow(q, wslot, wq, c)
     best = _row_max(row)
@@ -98,7 +106,7 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
             n_ties += 1
     if ci[TIE_FIRST] or n_ties == 1:
         return first
-    k = rng.integers(0, n_ties)
+    k = integers(rs, n_ties)
     for j in range(row.shape[0]):
         if row[j] == best:
             if k == 0:
@@ -108,18 +116,15 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rng):
 
 
 @njit(cache=True)
-def _nearest(x, hint, m, cc, cm2c, cn2, chalf2):
-    """Codebook.nearest: the hint test, then the first argmin of ||c||^2 - 2 c.x."""
+def _nearest(x, hint, m, cc, chalf2):
+    """Codebook.nearest: the hint test, then the first argmin of the squared distances."""
     if 0 <= hint < m and _dist2(x, cc, hint) < chalf2[hint]:
         return hint
     if m <= 1:
         return m - 1
     best, arg = np.inf, 0
     for i in range(m):
-        t = 0.0
-        for j in range(x.shape[0]):
-            t += cm2c[i, j] * x[j]
-        t += cn2[i]
+        t = _dist2(x, cc, i)
         if t < best:
             best, arg = t, i
     return arg
@@ -140,11 +145,11 @@ def _reset_acc(fv):
 
 
 @njit(cache=True)
-def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
-    """TDAVQ._try_append, then _append and Codebook.append; -1 for the grid (no append).
-    Returns (new index or -1, q, visits, wslot, cc, cm2c, cn2, chalf2)."""
+def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, chalf2):
+    """TDAVQ._try_append, then _append and Codebook.append; the new index, or -1 (the grid
+    never appends). The arrays have room for the new row."""
     if not ci[AVQ]:
-        return -1, q, visits, wslot, cc, cm2c, cn2, chalf2
+        return -1
     c_t, u_t = iv[C_T], iv[U_T]
     if ci[CHI_SIGNAL] == CHI_ACC:
         acc = fv[ACC]
@@ -154,26 +159,13 @@ def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
         row = _qrow(q, wslot, wq, c_t)
         acc = fv[ACC] + cf[GAMMA] * _row_max(row) - row[u_t]
     if not (acc > cf[CHI] if ci[CHI_SIGNED] else abs(acc) > cf[CHI]):
-        return -1, q, visits, wslot, cc, cm2c, cn2, chalf2
+        return -1
     d2 = _dist2(x, cc, c_t)
     if not (d2 > cf[DELTA2] if ci[DELTA_STRICT] else d2 >= cf[DELTA2]):
-        return -1, q, visits, wslot, cc, cm2c, cn2, chalf2
+        return -1
     m = iv[M]
-    if m == q.shape[0]:  # TDLearner._resize(2 * cap)
-        q = _doubled(q, cf[Q_INIT])
-        visits = _doubled(visits, 0)
-        wslot = _doubled(wslot, -1)
-    if m == cc.shape[0]:  # Codebook._grow
-        cc = _doubled(cc, 0.0)
-        cm2c = _doubled(cm2c, 0.0)
-        cn2 = _doubled(cn2, 0.0)
-        chalf2 = _doubled(chalf2, np.inf)
-    n2 = 0.0
     for j in range(x.shape[0]):
         cc[m, j] = x[j]
-        cm2c[m, j] = -2.0 * x[j]
-        n2 += x[j] * x[j]
-    cn2[m] = n2
     if m:
         dmin = np.inf
         for i in range(m):  # ((c - x)^2).sum(): the same squares as (x - c)^2
@@ -192,20 +184,16 @@ def _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2):
         q[m] = cf[Q_INIT]
     visits[m] = 0
     iv[APPENDS] += 1
-    return m, q, visits, wslot, cc, cm2c, cn2, chalf2
+    return m
 
 
 @njit(cache=True)
 def _td(iv, fv, ci, cf, tau, c, u, q, wslot, wrows, wq, wz):
     """TDLearner._td (and _enter): zeta(c,u) += 1; Q += alpha*tau*zeta; zeta *= gamma*lambda.
-    Returns (wrows, wq, wz)."""
+    The working set has room for one more row."""
     s = wslot[c]
     if s < 0:
         s = iv[NW]
-        if s == wq.shape[0]:
-            wq = _doubled(wq, 0.0)
-            wz = _doubled(wz, 0.0)
-            wrows = _doubled(wrows, -1)
         wq[s] = q[c]
         wz[s] = 0.0
         wslot[c] = s
@@ -225,78 +213,157 @@ def _td(iv, fv, ci, cf, tau, c, u, q, wslot, wrows, wq, wz):
                 wz[i, j] *= fv[ZS]
         fv[ZS] = 1.0
     iv[TD_UPDATES] += 1
-    return wrows, wq, wz
+
+
+@njit(cache=True)
+def full(iv, ci, q, wq, cc):
+    """A step could not add a codeword or a working-set row without growing an array."""
+    return (ci[AVQ] != 0 and (iv[M] == q.shape[0] or iv[M] == cc.shape[0])) or (
+        iv[NW] == wq.shape[0]
+    )
+
+
+@njit(cache=True)
+def grow(iv, ci, cf, q, visits, wslot, wrows, wq, wz, cc, chalf2):
+    """Make room for a step: each full array doubled (TDLearner._resize, Codebook._grow,
+    TDLearner._enter), the rest as they are. Returns all eight."""
+    if ci[AVQ] and iv[M] == q.shape[0]:
+        q = _doubled(q, cf[Q_INIT])
+        visits = _doubled(visits, 0)
+        wslot = _doubled(wslot, -1)
+    if ci[AVQ] and iv[M] == cc.shape[0]:
+        cc = _doubled(cc, 0.0)
+        chalf2 = _doubled(chalf2, np.inf)
+    if iv[NW] == wq.shape[0]:
+        wq = _doubled(wq, 0.0)
+        wz = _doubled(wz, 0.0)
+        wrows = _doubled(wrows, -1)
+    return q, visits, wslot, wrows, wq, wz, cc, chalf2
+
+
+@njit(cache=True)
+def _step(iv, fv, ci, cf, x, g, terminal, bumped, cell, q, visits, wslot, wrows, wq, wz, cc,
+          chalf2, rs):  # fmt: skip
+    """TDLearner.step on the scaled state x (the grid's ``cell`` of it, or -1 for TD-AVQ),
+    then the trainer's sum of the return and its end test: iv[END] is GOAL, LIMIT or RUNNING."""
+    gamma = cf[GAMMA]
+    c_t, u_t = iv[C_T], iv[U_T]
+    iv[TOTAL] += 1
+    iv[TRIAL_STEPS] += 1
+    c_next = _nearest(x, c_t, iv[M], cc, chalf2) if ci[AVQ] else cell
+    fv[RET] += g  # Trainer.observe adds g after the step; a sum of its own
+    if terminal and ci[TERMINAL_TD]:
+        _accumulate(fv, g, gamma)
+        if c_next == c_t:
+            _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, chalf2)
+        r = fv[ACC] if ci[TD_ACC] else g
+        tau = r - _qv(q, wslot, wq, c_t, u_t)
+        _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
+        _reset_acc(fv)
+        iv[END] = GOAL
+        return
+    if c_next == c_t:
+        _accumulate(fv, g, gamma)
+        new = _try_append(iv, fv, ci, cf, x, q, visits, wslot, wq, cc, chalf2)
+        if new >= 0:
+            u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rs)
+            _reset_acc(fv)
+            c_next = new
+        elif bumped and ci[BUMP_RULE] == BUMP_REDRAW:
+            u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rs)
+        elif bumped and ci[BUMP_RULE] == BUMP_SELF_TD:
+            u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rs)
+            r = fv[ACC] if ci[TD_ACC] else g
+            tau = r + gamma * _qv(q, wslot, wq, c_t, u_next) - _qv(q, wslot, wq, c_t, u_t)
+            _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
+            _reset_acc(fv)
+        elif ci[HOLD]:
+            u_next = u_t
+        else:  # persistence "none"
+            u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rs)
+    else:
+        u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_next, rs)
+        r = fv[ACC] + g if ci[TD_ACC] else g
+        tau = r + gamma * _qv(q, wslot, wq, c_next, u_next) - _qv(q, wslot, wq, c_t, u_t)
+        _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
+        _reset_acc(fv)
+    if c_next != c_t:
+        visits[c_next] += 1
+    iv[C_T] = c_next
+    iv[U_T] = u_next
+    if terminal:
+        iv[END] = GOAL
+    elif iv[TRIAL_STEPS] >= ci[MAX_STEPS]:
+        iv[END] = LIMIT
+    else:
+        iv[END] = RUNNING
 
 
 @njit(cache=True)
 def run_trial(
     iv, fv, ci, cf, nxt, rew, term, bmp, xs, cellof,
-    q, visits, wslot, wrows, wq, wz, cc, cm2c, cn2, chalf2, rng,
+    q, visits, wslot, wrows, wq, wz, cc, chalf2, rs,
 ):  # fmt: skip
-    """Steps from position iv[POS] with action iv[U_T] until the task's terminal rule or
-    MAX_STEPS; iv[END] says which. Returns the arrays that may have been replaced by larger
-    ones: (q, visits, wslot, wrows, wq, wz, cc, cm2c, cn2, chalf2)."""
-    gamma = cf[GAMMA]
+    """Maze steps over the tables from position iv[POS] with action iv[U_T] until the task's
+    terminal rule or MAX_STEPS; iv[END] says which. Returns the arrays that may have been
+    replaced by larger ones: (q, visits, wslot, wrows, wq, wz, cc, chalf2)."""
     iv[END] = RUNNING
     while iv[END] == RUNNING:
-        p, c_t, u_t = iv[POS], iv[C_T], iv[U_T]
-        # -- Trainer.observe, running: the task's verdict on the move (tabled) --------------
-        pn = nxt[p, u_t]
-        g = rew[p, u_t]
-        terminal = term[p, u_t] != 0
-        bumped = bmp[p, u_t] != 0
-        x = xs[pn]
-        # -- TDLearner.step ------------------------------------------------------------------
-        iv[TOTAL] += 1
-        iv[TRIAL_STEPS] += 1
-        c_next = _nearest(x, c_t, iv[M], cc, cm2c, cn2, chalf2) if ci[AVQ] else cellof[pn]
-        fv[RET] += g  # Trainer.observe adds g after the step; a sum in the same order
-        iv[POS] = pn
-        if terminal and ci[TERMINAL_TD]:
-            _accumulate(fv, g, gamma)
-            if c_next == c_t:
-                _, q, visits, wslot, cc, cm2c, cn2, chalf2 = _try_append(
-                    iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2
-                )
-            r = fv[ACC] if ci[TD_ACC] else g
-            tau = r - _qv(q, wslot, wq, c_t, u_t)
-            wrows, wq, wz = _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
-            _reset_acc(fv)
-            iv[END] = GOAL
-            break
-        if c_next == c_t:
-            _accumulate(fv, g, gamma)
-            new, q, visits, wslot, cc, cm2c, cn2, chalf2 = _try_append(
-                iv, fv, ci, cf, x, q, visits, wslot, wq, cc, cm2c, cn2, chalf2
+        if full(iv, ci, q, wq, cc):
+            q, visits, wslot, wrows, wq, wz, cc, chalf2 = grow(
+                iv, ci, cf, q, visits, wslot, wrows, wq, wz, cc, chalf2
             )
-            if new >= 0:
-                u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rng)
-                _reset_acc(fv)
-                c_next = new
-            elif bumped and ci[BUMP_RULE] == BUMP_REDRAW:
-                u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rng)
-            elif bumped and ci[BUMP_RULE] == BUMP_SELF_TD:
-                u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rng)
-                r = fv[ACC] if ci[TD_ACC] else g
-                tau = r + gamma * _qv(q, wslot, wq, c_t, u_next) - _qv(q, wslot, wq, c_t, u_t)
-                wrows, wq, wz = _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
-                _reset_acc(fv)
-            elif ci[HOLD]:
-                u_next = u_t
-            else:  # persistence "none"
-                u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_t, rng)
-        else:
-            u_next = _policy(iv, fv, ci, cf, q, wslot, wq, c_next, rng)
-            r = fv[ACC] + g if ci[TD_ACC] else g
-            tau = r + gamma * _qv(q, wslot, wq, c_next, u_next) - _qv(q, wslot, wq, c_t, u_t)
-            wrows, wq, wz = _td(iv, fv, ci, cf, tau, c_t, u_t, q, wslot, wrows, wq, wz)
-            _reset_acc(fv)
-        if c_next != c_t:
-            visits[c_next] += 1
-        iv[C_T] = c_next
-        iv[U_T] = u_next
-        if terminal:
-            iv[END] = GOAL
-        elif iv[TRIAL_STEPS] >= ci[MAX_STEPS]:
-            iv[END] = LIMIT
-    return q, visits, wslot, wrows, wq, wz, cc, cm2c, cn2, chalf2
+        p, u_t = iv[POS], iv[U_T]
+        # Trainer.observe, running: the task's verdict on the move (tabled)
+        pn = nxt[p, u_t]
+        iv[POS] = pn
+        _step(iv, fv, ci, cf, xs[pn], rew[p, u_t], term[p, u_t] != 0, bmp[p, u_t] != 0,
+              cellof[pn], q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)  # fmt: skip
+    return q, visits, wslot, wrows, wq, wz, cc, chalf2
+
+
+@njit(cache=True)
+def _grid_cell(x, axes):
+    """UniformGrid.nearest: rows of axes are (low, cell, last index, stride) per dimension."""
+    k = 0
+    for j in range(x.shape[0]):
+        i = np.floor((x[j] - axes[j, 0]) / axes[j, 1])
+        hi = axes[j, 2]
+        k += int(0.0 if i < 0.0 else hi if i > hi else i) * int(axes[j, 3])
+    return k
+
+
+@njit(cache=True)
+def peg_step(
+    px, py, fx, fy, mz, iv, fv, ci, cf, tf, xb, axes,
+    q, visits, wslot, wrows, wq, wz, cc, chalf2, rs,
+):  # fmt: skip
+    """Trainer.observe, running, on one peg observation (SI: tip x, y; Fx, Fy, Mz): Task.step
+    judged from the pose, TDLearner._scaled into xb, then _step. Returns the next action, or
+    ENDED (iv[END] says how), REFUSED (the state is out of range or not finite: the task has
+    moved on, the learner has not, as when the reference raises) or NEED_ROOM (``grow``
+    before the next step; the action is iv[U_T])."""
+    # -- Task.step (blocked=None: the pose moved less than half a step) ---------------------
+    dx, dy = px - fv[PREV_X], py - fv[PREV_Y]
+    fv[PREV_X], fv[PREV_Y] = px, py
+    bumped = dx * dx + dy * dy < tf[HALF_STEP2]
+    terminal = -py >= tf[INSERT]
+    g = tf[GOAL_R] if terminal else (tf[BUMP_R] if bumped else tf[STEP_R])
+    # -- TDLearner._scaled ---------------------------------------------------------------------
+    xb[0], xb[1], xb[2], xb[3], xb[4] = px, py, fx, fy, mz
+    for j in range(5):
+        if not np.isfinite(xb[j]):
+            return REFUSED
+    lim = tf[LIMIT_X]
+    for j in range(5):
+        xb[j] = xb[j] * tf[INV + j]
+        if xb[j] > lim or xb[j] < -lim:
+            return REFUSED
+    cell = -1 if ci[AVQ] else _grid_cell(xb, axes)
+    _step(iv, fv, ci, cf, xb, g, terminal, bumped, cell, q, visits, wslot, wrows, wq, wz, cc,
+          chalf2, rs)  # fmt: skip
+    if iv[END] != RUNNING:
+        return ENDED
+    if full(iv, ci, q, wq, cc):
+        return NEED_ROOM
+    return iv[U_T]

@@ -49,7 +49,6 @@ class MazeTables:
         self._xs: list[list[float]] = []
         self.valid = True
         self.arrays: tuple[np.ndarray, ...] = ()
-        self._dyadic: tuple[tuple[int, float], bool] | None = None
 
     def __len__(self) -> int:
         return len(self._pos)
@@ -103,7 +102,6 @@ class MazeTables:
                 self._bump[k].append(bool(bumped))
 
     def _pack(self) -> None:
-        self._dyadic = None
         self.arrays = (
             np.array(self._nxt, dtype=np.int64),
             np.array(self._rew, dtype=np.float64),
@@ -111,15 +109,3 @@ class MazeTables:
             np.array(self._bump, dtype=np.uint8),
             np.array(self._xs, dtype=np.float64),
         )
-
-    def dyadic(self, bits: int = 8, limit: float = 4096.0) -> bool:
-        """True when every scaled state component is a multiple of 2^-bits below ``limit`` in
-        size: then every product and sum in the quantizer's distances is exact in float64
-        (at most 2 * (bits + 12) + log2(dim) significant bits), so no evaluation order (BLAS,
-        FMA, a loop) can change a nearest-codeword answer."""
-        if self._dyadic is None or self._dyadic[0] != (bits, limit):
-            xs = self.arrays[4]
-            scaled = xs * float(2**bits)
-            ok = bool(np.all(np.abs(xs) < limit) and np.all(scaled == np.floor(scaled)))
-            self._dyadic = ((bits, limit), ok)  # kept until the tables grow
-        return self._dyadic[1]

@@ -108,7 +108,7 @@ def train(
     RNG and the log (cut back to the checkpoint's trial) carry on, so a resumed run ends
     bit-identical to an uninterrupted one.
 
-    ``use_fast``: run maze trials in the compiled kernel when it can take them
+    ``use_fast``: run maze and peg trials in the compiled kernel when it can take them
     (``tdavq_ros.fast``: numba installed, ``TDAVQ_FAST`` not 0); the numbers are the same.
     """
     trials = cfg.trials if trials is None else trials
@@ -139,8 +139,8 @@ def train(
         save_every=save_every,
         extra_state=lambda: {"world_rng": world_rng(world), "seed": seed},
     )
-    fast_path = fast.maze_path(world, cfg.make_task(), agent, cfg.max_steps) if use_fast else None
-    fast_run = fast_path if isinstance(fast_path, fast.FastMaze) else None
+    fast_path = fast.path(world, cfg.make_task(), agent, cfg.max_steps) if use_fast else None
+    fast_run = fast_path if not isinstance(fast_path, (str, type(None))) else None
     bar = progress_bar(trials, label or f"seed {seed}") if progress else None
     recent: deque[bool] = deque(maxlen=100)
     observe, step = trainer.observe, world.step
@@ -151,7 +151,7 @@ def train(
             trainer.world_reset()
             u = observe(obs)
             if fast_run is not None and trainer.phase is Phase.RUNNING:
-                fast_run.run_trial(trainer, info)
+                fast_run.run_trial(trainer, info, obs)
             while trainer.phase is Phase.RUNNING:
                 u = observe(step(u)[0])
             r = trainer.results[-1]

@@ -168,6 +168,13 @@ class Task:
             return self.state(obs), p.goal_reward, True, bumped
         return self.state(obs), (p.bump_penalty if bumped else p.step_reward), False, bumped
 
+    def peg_rule(self) -> tuple[float, float, float, float, float]:
+        """What ``step`` judges a peg move by, for the compiled fast path (``tdavq_ros.fast``):
+        (half a step squared, m^2; the insertion depth, m; the goal's, a bump's and any other
+        move's reward)."""
+        p = self.params
+        return self._half_step_m2, self._insert_m, p.goal_reward, p.bump_penalty, p.step_reward
+
     def command(self, action: int) -> tuple[float, float]:
         """The unit direction (x, y) of an action, for cmd_vel."""
         return self.directions[action]
