@@ -286,25 +286,26 @@ def test_the_fast_path_says_why_it_is_off(monkeypatch):
         world.close()
 
 
-def test_long_states_stay_on_the_reference_path():
-    """NumPy sums 8 or more squared differences pairwise, the kernel in order: a TD-AVQ over
-    such states must not take the kernel (the grid, which sums nothing, may)."""
-    from tdavq_ros.core.config import LearnerConfig
-    from tdavq_ros.core.grid import GridLearner
-    from tdavq_ros.core.tdavq import TDAVQ
+@pytest.mark.parametrize("dim", [2, 5, 9])
+def test_the_kernels_nearest_codeword_is_the_codebooks_on_states_that_round(dim):
+    """Random codewords and queries of mixed magnitudes, and queries halfway between two
+    codewords (ties up to rounding): the kernel's search and the reference's give the same
+    index, and both give the argmin of distances summed in order in plain Python."""
+    from tdavq_ros.core.quantizer import Codebook
+    from tdavq_ros.fast import kernel
 
-    cfg = _small()
-    world, task = cfg.make_world(), cfg.make_task()
-    try:
-        for dim, ok in ((7, True), (8, False)):
-            lc = LearnerConfig(dim=dim, n_actions=4, scale=(1.0,) * dim)
-            got = fast.path(world, task, TDAVQ(lc, 0), 10)
-            assert isinstance(got, fast.FastMaze) if ok else "8 or more" in got
-        lc = LearnerConfig(dim=8, n_actions=4, scale=(1.0,) * 8)
-        grid = GridLearner(lc, [0.0] * 8, [1.0] * 8, [0.5] * 8, 0)
-        assert isinstance(fast.path(world, task, grid, 10), fast.FastMaze)
-    finally:
-        world.close()
+    rng = np.random.default_rng(dim)
+    for _ in range(40):
+        m = int(rng.integers(2, 300))
+        cw = rng.normal(size=(m, dim)) * 10.0 ** rng.uniform(-3, 3, size=dim)
+        cb = Codebook(dim)
+        cb.replace_all(cw)
+        for _ in range(25):
+            i, j = rng.integers(m, size=2)
+            x = (cw[i] + cw[j]) / 2 if rng.random() < 0.5 else cw[i] + rng.normal(size=dim)
+            want = min(range(m), key=lambda k: (sum((a - b) ** 2 for a, b in zip(x, cw[k])), k))
+            got = kernel._nearest(x, -1, m, cb._c, cb._half2)
+            assert cb.nearest(x.tolist()) == got == want
 
 
 class ScriptedPeg:

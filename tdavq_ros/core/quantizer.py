@@ -20,20 +20,24 @@ class Codebook:
     codeword can be nearer (triangle inequality), so the O(m) search is skipped. The answer is
     the same as brute force in every case; only the cost changes.
 
-    The search compares exact squared distances, each summed over the dimensions in order
-    (NumPy's sum is sequential below 8 terms). It once used ``||c||^2 - 2 c.x``, one BLAS
+    The search compares exact squared distances, summed over the dimensions in order: the
+    codewords are also kept by dimension (``_cols``, one row each), and NumPy adds the rows of
+    the squared differences one after another. It once used ``||c||^2 - 2 c.x``, one BLAS
     product: BLAS sums in an order of its own, which differs between CPUs, and the identity
-    rounds differently from the distance itself, so two states nearly equidistant from two
-    codewords could go to the farther one. Exact sums in a fixed order are the rule of Eq. 6 as
-    written and are what the compiled kernel computes (``tdavq_ros.fast``).
+    rounds differently from the distance itself, so of two nearly equidistant codewords it
+    could pick the farther. Exact sums in a fixed order are the rule of Eq. 6 as written, the
+    same on every machine, and what the compiled kernel computes (``tdavq_ros.fast``).
     """
 
     def __init__(self, dim: int, capacity: int = 64) -> None:
         self.dim = int(dim)
-        self._c = np.zeros((max(capacity, 1), self.dim))
-        self._d = np.zeros((max(capacity, 1), self.dim))  # scratch: differences, squared
-        self._half2 = np.full(max(capacity, 1), np.inf)  # (nn distance / 2)^2 per codeword
-        self._tmp = np.zeros(max(capacity, 1))
+        cap = max(capacity, 1)
+        self._c = np.zeros((cap, self.dim))
+        self._cols = np.zeros((self.dim, cap))  # the codewords by dimension
+        self._d = np.zeros((self.dim, cap))  # scratch: the squared differences
+        self._x = np.zeros((self.dim, 1))  # scratch: the query as a column
+        self._half2 = np.full(cap, np.inf)  # (nn distance / 2)^2 per codeword
+        self._tmp = np.zeros(cap)  # scratch: the distances
         self._rows: list[list[float]] = []  # the codewords as Python lists, for dist2
         self._half2l: list[float] = []  # _half2 as Python floats
         self.m = 0
@@ -54,11 +58,7 @@ class Codebook:
             return hint
         if m <= 1:
             return m - 1
-        c, d, t = self._views
-        np.subtract(c, xs, out=d)
-        np.multiply(d, d, out=d)
-        np.add.reduce(d, axis=1, out=t)
-        return int(t.argmin())
+        return int(self._dist2_all(xs).argmin())
 
     def dist2(self, i: int, xs: np.ndarray | list[float]) -> float:
         """Squared distance from codeword i to xs, in plain Python (cheaper at these sizes)."""
@@ -67,6 +67,17 @@ class Codebook:
             d2 += (a - b) * (a - b)
         return d2
 
+    def _dist2_all(self, xs: np.ndarray | list[float]) -> np.ndarray:
+        """Squared distances from xs to the m codewords, each summed over the dimensions in
+        order (NumPy reduces a non-contiguous axis row by row); scratch, valid until the next
+        call."""
+        cols, d, t = self._views
+        x = self._x
+        x[:, 0] = xs
+        np.subtract(cols, x, out=d)
+        np.multiply(d, d, out=d)
+        return np.add.reduce(d, axis=0, out=t)
+
     # -- changes -------------------------------------------------------------------------------
     def append(self, xs: np.ndarray | list[float]) -> int:
         """Append a codeword; returns its index."""
@@ -74,13 +85,14 @@ class Codebook:
         m = self.m
         if m == self._c.shape[0]:
             self._grow()
-        self._c[m] = xs
         if m:
-            d2 = ((self._c[:m] - xs) ** 2).sum(axis=1) / 4.0
+            d2 = self._dist2_all(xs) / 4.0
             np.minimum(self._half2[:m], d2, out=self._half2[:m])
             self._half2[m] = d2.min()
         else:
             self._half2[m] = np.inf
+        self._c[m] = xs
+        self._cols[:, m] = xs
         self.m = m + 1
         self._refresh_views()
         self._rows.append(self._c[m].tolist())
@@ -90,13 +102,10 @@ class Codebook:
     def replace_all(self, codewords: np.ndarray) -> None:
         """Replace the whole codebook (after a merge) and rebuild the caches."""
         cw = np.asarray(codewords, dtype=float).reshape(-1, self.dim)
-        cap = max(self._c.shape[0], len(cw))
-        self._c = np.zeros((cap, self.dim))
-        self._d = np.zeros((cap, self.dim))
-        self._half2 = np.full(cap, np.inf)
-        self._tmp = np.zeros(cap)
         self.m = len(cw)
+        self._allocate(max(self._c.shape[0], self.m))
         self._c[: self.m] = cw
+        self._cols[:, : self.m] = cw.T
         if self.m > 1:
             d2 = pairwise_dist2(cw)
             np.fill_diagonal(d2, np.inf)
@@ -105,23 +114,31 @@ class Codebook:
         self._half2l = self._half2[: self.m].tolist()
         self._refresh_views()
 
-    def _refresh_views(self) -> None:
-        """Slices of the first m rows, made once per change (a slice costs ~0.2 us a step)."""
+    def set_storage(self, c: np.ndarray, half2: np.ndarray) -> None:
+        """Take ``c`` (rows: the codewords, then spare capacity) and ``half2`` as the storage,
+        the first m rows unchanged (the fast path grows them in its kernel)."""
         m = self.m
-        self._views = (self._c[:m], self._d[:m], self._tmp[:m])
+        self._allocate(c.shape[0])
+        self._c, self._half2 = c, half2
+        self._cols[:, :m] = c[:m].T
+        self._refresh_views()
+
+    def _allocate(self, cap: int) -> None:
+        self._c = np.zeros((cap, self.dim))
+        self._cols = np.zeros((self.dim, cap))
+        self._d = np.zeros((self.dim, cap))
+        self._half2 = np.full(cap, np.inf)
+        self._tmp = np.zeros(cap)
+
+    def _refresh_views(self) -> None:
+        """Slices of the first m codewords, made once per change (a slice costs ~0.2 us)."""
+        m = self.m
+        self._views = (self._cols[:, :m], self._d[:, :m], self._tmp[:m])
 
     def _grow(self) -> None:
-        cap = 2 * self._c.shape[0]
-        for name, fill in (
-            ("_c", 0.0),
-            ("_d", 0.0),
-            ("_half2", np.inf),
-            ("_tmp", 0.0),
-        ):
-            old = getattr(self, name)
-            new = np.full((cap, *old.shape[1:]), fill)
-            new[: old.shape[0]] = old
-            setattr(self, name, new)
+        c, cols, half2, m = self._c, self._cols, self._half2, self.m
+        self._allocate(2 * c.shape[0])
+        self._c[:m], self._cols[:, :m], self._half2[:m] = c[:m], cols[:, :m], half2[:m]
 
 
 class UniformGrid:

@@ -3,8 +3,8 @@
 ``path(world, task, agent, max_steps)`` returns a ``FastMaze`` or a ``FastPeg`` when a run can
 take the fast path, or the reason it cannot (a string). It can when numba is installed (the
 ``[fast]`` extra), the environment does not say ``TDAVQ_FAST=0``, the learner is exactly a
-``TDAVQ`` (states of fewer than 8 dimensions) or a ``GridLearner`` whose ``step`` nobody wrapped
-(the peers comparison times it) and draws from PCG64 (``default_rng``), and the world is one
+``TDAVQ`` or a ``GridLearner`` whose ``step`` nobody wrapped (the peers comparison times it)
+and draws from PCG64 (``default_rng``), and the world is one
 the kernel can drive: a deterministic maze (``move`` and ``pose_of``: ``sim_bridge.maze``) or
 the peg (``fast_step``: ``sim_bridge.peg``). Anything else runs on the reference path, which
 is always there.
@@ -77,8 +77,6 @@ def path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | FastPe
         return "the learner's step is wrapped on the instance"
     if type(agent.rng.bit_generator) is not np.random.PCG64:
         return f"the kernel steps PCG64, not {type(agent.rng.bit_generator).__name__}"
-    if type(agent) is TDAVQ and agent.config.dim >= 8:
-        return "states of 8 or more dimensions: NumPy would sum their distances pairwise"
     kind = getattr(task.params, "kind", None)
     if kind == "maze":
         if not (hasattr(world, "move") and hasattr(world, "pose_of")):
@@ -207,10 +205,9 @@ class _Kernel:
             cb = a.codebook
             m = int(iv[k.M])
             if cc is not cb._c:
-                cb._c, cb._half2 = cc, chalf2
-                cb._d = np.zeros_like(cc)
-                cb._tmp = np.zeros(cc.shape[0])
+                cb.set_storage(cc, chalf2)
             if m != cb.m:
+                cb._cols[:, cb.m : m] = cc[cb.m : m].T
                 cb._rows.extend(cc[cb.m : m].tolist())
                 cb.m = m
                 cb._half2l = chalf2[:m].tolist()

@@ -5,7 +5,7 @@ for line, on the learner's own arrays; whole maze trials over the world's tables
 Read beside ``core/learner.py`` and ``core/tdavq.py``: each block below names the method it
 mirrors. The arithmetic is the same IEEE operations in the same order (no fastmath, so LLVM
 contracts nothing into an FMA): the quantizer's squared distances are summed over the
-dimensions in order, as NumPy's sum does below 8 terms (``fast`` refuses longer states). The
+dimensions in order, as ``core.quantizer`` sums them (NumPy adding rows in turn). The
 random draws are the same draws from the learner's own PCG64 stream (``rng.py``), and arrays
 grow by doubling as the reference's do.
 
