@@ -260,6 +260,16 @@ def test_the_fast_path_says_why_it_is_off(monkeypatch):
         assert isinstance(fast.path(world, task, peg.make_agent(0), 10), fast.FastPeg)
         reason = fast.path(object(), task, peg.make_agent(0), 10)
         assert isinstance(reason, str) and "fast_step" in reason
+
+        class Laggy(type(world)):  # a world whose step is not the one fast_step plays
+            def step(self, action):
+                return super().step(action)
+
+        laggy = Laggy.__new__(Laggy)
+        assert "Laggy overrides step" in fast.path(laggy, task, peg.make_agent(0), 10)
+        world.step = world.step  # wrapped on the instance
+        assert "replaced on the instance" in fast.path(world, task, peg.make_agent(0), 10)
+        del world.step
         other = peg.make_agent(0)
         other.rng = np.random.Generator(np.random.MT19937(0))
         assert "PCG64" in fast.path(world, task, other, 10)
@@ -271,6 +281,9 @@ def test_the_fast_path_says_why_it_is_off(monkeypatch):
         task, agent = cfg.make_task(), cfg.make_agent(0)
         assert isinstance(fast.path(world, task, agent, 10), fast.FastMaze)
         assert "tabular maze" in fast.path(object(), task, agent, 10)
+        world.move = world.move
+        assert "replaced on the instance" in fast.path(world, task, agent, 10)
+        del world.move
         tiles = cfg.replace(learner_kind="tiles").make_agent(0)
         assert "TileSarsa" in fast.path(world, task, tiles, 10)
         wrapped = cfg.make_agent(0)

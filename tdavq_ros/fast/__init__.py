@@ -81,12 +81,27 @@ def path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | FastPe
     if kind == "maze":
         if not (hasattr(world, "move") and hasattr(world, "pose_of")):
             return f"the world ({type(world).__name__}) is not a tabular maze"
-        return FastMaze(world, task, agent, max_steps)
+        return _stepped_alike(world, "move") or FastMaze(world, task, agent, max_steps)
     if kind == "peg":
         if not hasattr(world, "fast_step"):
             return f"the world ({type(world).__name__}) has no fast_step for the peg"
-        return FastPeg(world, task, agent, max_steps)
+        return _stepped_alike(world, "fast_step") or FastPeg(world, task, agent, max_steps)
     return f"no kernel for the task {kind!r}"
+
+
+def _stepped_alike(world: Any, hook: str) -> str:
+    """Why the world's fast hook may not move as its ``step`` does ("" when it does): the two
+    come from different classes (a subclass that changed ``step`` alone would be bypassed),
+    or one of them is replaced on the instance."""
+    if "step" in vars(world) or hook in vars(world):
+        return f"the world's step or {hook} is replaced on the instance"
+    owner = {n: next(c for c in type(world).__mro__ if n in vars(c)) for n in ("step", hook)}
+    if owner["step"] is not owner[hook]:
+        return (
+            f"{owner['step'].__name__} overrides step but {hook} is "
+            f"{owner[hook].__name__}'s: the kernel would bypass the new step"
+        )
+    return ""
 
 
 #: The learner's counters a run leaves behind (``run_state``).
