@@ -227,6 +227,55 @@ def test_codebook_hints_and_growth_agree_with_brute_force():
             assert cb.nearest(x, i) == brute, (i, j, t)
 
 
+def test_the_nearest_codeword_is_the_in_order_argmin_with_ties_to_the_lowest_index():
+    """Eq. 6, ties to the lowest index, on values that round: codewords of mixed magnitudes
+    and queries halfway between two of them (ties up to rounding) or near one, in 2, 5 and 9
+    dimensions. The expected index is the argmin of the squared differences summed in order
+    in plain Python. The norm identity ||c||^2 - 2 c.x (one BLAS product, the rule before
+    2026-12-18) missed it in 34 of these 3000 queries; on the peg it broke an exact tie
+    (distance 1.0 to codewords 53 and 54) towards 54."""
+    for dim in (2, 5, 9):
+        rng = np.random.default_rng(dim)
+        for _ in range(20):
+            m = int(rng.integers(2, 200))
+            cw = rng.normal(size=(m, dim)) * 10.0 ** rng.uniform(-3, 3, size=dim)
+            cb = Codebook(dim, capacity=1)
+            for p in cw:
+                cb.append(p)
+            rows = cw.tolist()
+            for _ in range(50):
+                i, j = rng.integers(m, size=2)
+                x = (cw[i] + cw[j]) / 2 if rng.random() < 0.5 else cw[i] + rng.normal(size=dim)
+                xs = x.tolist()
+                d2 = [sum((a - b) * (a - b) for a, b in zip(xs, c)) for c in rows]
+                assert cb.nearest(xs) == d2.index(min(d2)), (dim, m)
+                assert cb._dist2_all(xs).tolist() == d2
+
+
+def test_a_codebook_keeps_its_codewords_in_storage_it_is_handed():
+    """set_storage (the fast path hands back arrays its kernel grew): the same codewords, the
+    same answers, and appends after it land in the new storage."""
+    rng = np.random.default_rng(5)
+    pts = rng.normal(size=(10, 3))
+    cb, ref = Codebook(3, capacity=10), Codebook(3, capacity=10)
+    for p in pts:
+        cb.append(p)
+        ref.append(p)
+    c = np.zeros((20, 3))
+    c[:10] = cb._c[:10]
+    half2 = np.full(20, np.inf)
+    half2[:10] = cb._half2[:10]
+    cb.set_storage(c, half2)
+    assert cb._c is c and cb._half2 is half2 and cb.m == 10
+    more = rng.normal(size=(15, 3))
+    for p in more:
+        assert cb.append(p) == ref.append(p)
+    np.testing.assert_array_equal(cb.codewords, ref.codewords)
+    np.testing.assert_array_equal(cb._half2[:25], ref._half2[:25])
+    for x in rng.normal(size=(50, 3)):
+        assert cb.nearest(x) == ref.nearest(x) == int(np.argmin(((cb.codewords - x) ** 2).sum(1)))
+
+
 # -- checkpoints ----------------------------------------------------------------------------
 def test_checkpoint_files_and_their_messages(tmp_path):
     a = _two_cells()
