@@ -55,7 +55,6 @@ def test_stand_in_driver_rate_merge_and_trials(tmp_path, box_file):
     )  # fmt: skip
     try:
         with probe_node(dom, "driver") as (node, ex):
-            drv = StandInDriver(node)
             trials: list[list[float]] = []
             node.create_subscription(
                 Float64MultiArray,
@@ -63,6 +62,11 @@ def test_stand_in_driver_rate_merge_and_trials(tmp_path, box_file):
                 lambda m: trials.append(list(m.data)),
                 ros_io.LOCKSTEP_QOS,
             )
+            # ~/trial is volatile and trial 1 can end within a few steps of the first pose:
+            # the driver starts only once this subscription has found the planner's publisher
+            found = lambda: node.count_publishers("/tdavq_planner/trial") >= 1  # noqa: E731
+            assert spin_until(ex, found, 30), planner.output()
+            drv = StandInDriver(node)
             assert spin_until(ex, lambda: len(drv.cmds) > 300, 30), planner.output()
             stamps = np.array([c[0] for c in drv.cmds[-250:]])
             rate = 1.0 / np.median(np.diff(stamps))
