@@ -229,13 +229,18 @@ class PegInHoleWorld(BulletWorld):
         """Insertion depth (units): how far the tip is below the surface, inside the hole."""
         return self._depth
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def _si(self) -> tuple[float, float, float, float, float]:
+        """Tip x, y (m) and the wrench Fx, Fy (N), Mz (N m): the observation's numbers."""
         L = self.unit
         fx, fy, mz = self._wrench
+        return self._tx * L, self._ty * L, fx * L, fy * L, mz * L * L
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        x, y, fx, fy, mz = self._si()
         return {
-            "pose": np.array([self._tx * L, self._ty * L]),
-            "wrench": np.array([fx * L, fy * L, mz * L * L]),  # -> N, N, N m
-            "depth": np.array([self._depth * L]),
+            "pose": np.array([x, y]),
+            "wrench": np.array([fx, fy, mz]),
+            "depth": np.array([self._depth * self.unit]),
         }
 
     def _info(self, bump: bool) -> dict[str, Any]:
@@ -284,12 +289,11 @@ class PegInHoleWorld(BulletWorld):
     def fast_step(self, action: int) -> tuple[float, float, float, float, float]:
         """``step(action)`` for the compiled fast path (``tdavq_ros.fast``), whose kernel
         checks its own actions: the same physics and step count, and of the observation only
-        what the task reads, as floats equal to ``_obs``'s: tip x, y (m), Fx, Fy (N), Mz (N m)."""
+        what the task reads, the numbers of ``_obs`` (``_si``): tip x, y (m), Fx, Fy (N),
+        Mz (N m)."""
         self.push(*self._moves[action])
         self.steps += 1
-        L = self.unit
-        fx, fy, mz = self._wrench
-        return self._tx * L, self._ty * L, fx * L, fy * L, mz * L * L
+        return self._si()
 
     def push(self, dx: float, dy: float) -> bool:
         """One physics step towards the tip + (dx, dy) units (the workspace limits clamp it):

@@ -140,7 +140,7 @@ def train(
         extra_state=lambda: {"world_rng": world_rng(world), "seed": seed},
     )
     fast_path = fast.path(world, cfg.make_task(), agent, cfg.max_steps) if use_fast else None
-    fast_run = fast_path if not isinstance(fast_path, (str, type(None))) else None
+    fast_run = None if isinstance(fast_path, str) else fast_path
     bar = progress_bar(trials, label or f"seed {seed}") if progress else None
     recent: deque[bool] = deque(maxlen=100)
     observe, step = trainer.observe, world.step
