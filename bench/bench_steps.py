@@ -4,10 +4,11 @@ reference path and (numba installed) the compiled fast path side by side.
     .venv/bin/python bench/bench_steps.py [--repeat 3] [--only fig5,grid-maze]
 
 Prints one line per experiment and path (its first variant, seed 0, a fixed number of trials at
-the experiment's own settings) with the median over repeats, the two paths alternating within
-each repeat; then the fast path's speed-up. The kernel is compiled (or loaded from numba's
-cache) by a warm-up run first, outside the timing. For the peg, PyBullet's bare step is timed
-too (``stepSimulation`` alone, inside the same kind of run: random actions from the peg's
+the experiment's own settings; ``tiles-maze`` and ``tiles-peg`` are the peers comparison's tile
+coding, 5 and 2 grid cells per tile) with the median over repeats, the two paths alternating
+within each repeat; then the fast path's speed-up. The kernel is compiled (or loaded from
+numba's cache) by a warm-up run first, outside the timing. For the peg, PyBullet's bare step is
+timed too (``stepSimulation`` alone, inside the same kind of run: random actions from the peg's
 starts), and the fast path's step is given as a multiple of it. To compare two versions of the
 code, run it from each checkout in turn (PYTHONPATH=<checkout>) on the same machine state.
 """
@@ -23,9 +24,23 @@ import pybullet as pb
 
 from tdavq_ros import fast
 from tdavq_ros.experiments.paper import EXPERIMENTS
+from tdavq_ros.experiments.peers_lineup import peers_for, task_config
 from tdavq_ros.training.runner import train
 
-TRIALS = {"fig5": 200, "fig6": 300, "grid-maze": 20, "peg": 300, "grid-peg": 60}
+TRIALS = {
+    "fig5": 200, "fig6": 300, "grid-maze": 20, "peg": 300, "grid-peg": 60,
+    "tiles-maze": 20, "tiles-peg": 60,
+}  # fmt: skip
+TILES = {"tiles-maze": ("critical_maze", "tiles 5x"), "tiles-peg": ("peg", "tiles 2x")}
+
+
+def config(name: str):
+    """The run configuration of a benchmark row."""
+    if name not in TILES:
+        return EXPERIMENTS[name].variants[0].config(False)
+    task, peer = TILES[name]
+    p = next(p for p in peers_for(task) if p.name == peer)
+    return task_config(task).replace(learner_kind="tiles", tiles=p.tiles)
 
 
 def per_step(cfg, trials: int, use_fast: bool, world) -> float:
@@ -61,7 +76,7 @@ def main() -> None:
     names = [n for n in TRIALS if not args.only or n in args.only.split(",")]
     print(f"fast path: {fast.describe()}")
     for name in names:
-        cfg = EXPERIMENTS[name].variants[0].config(False)
+        cfg = config(name)
         paths = [False]
         worlds = {False: cfg.make_world()}
         taken = fast.path(worlds[False], cfg.make_task(), cfg.make_agent(0), cfg.max_steps)

@@ -15,6 +15,7 @@ import pytest
 
 from tdavq_ros import fast
 from tdavq_ros.core.config import CHOICES
+from tdavq_ros.experiments import peers_lineup
 from tdavq_ros.experiments.paper import EXPERIMENTS
 from tdavq_ros.training import run_config
 from tdavq_ros.training.runner import train
@@ -57,7 +58,11 @@ def both(cfg, seed, trials, **kw):
     (the kernel's own count of the steps it ran)."""
     ref = run(cfg, seed, trials, False, **kw)
     taken = []
-    cls = fast.FastMaze if cfg.task.kind == "maze" else fast.FastPeg
+    tiles = cfg.learner_kind == "tiles"
+    if cfg.task.kind == "maze":
+        cls = fast.TileMaze if tiles else fast.FastMaze
+    else:
+        cls = fast.TilePeg if tiles else fast.FastPeg
     real = cls.run_trial
 
     def counted(self, trainer, info, obs):
@@ -284,8 +289,10 @@ def test_the_fast_path_says_why_it_is_off(monkeypatch):
         world.move = world.move
         assert "replaced on the instance" in fast.path(world, task, agent, 10)
         del world.move
-        tiles = cfg.replace(learner_kind="tiles").make_agent(0)
-        assert "TileSarsa" in fast.path(world, task, tiles, 10)
+        tiles = cfg.replace(learner_kind="tiles")
+        assert isinstance(fast.path(world, task, tiles.make_agent(0), 10), fast.TileMaze)
+        many = tiles.replace(tiles={"n_tilings": 129}).make_agent(0)
+        assert "more than 128 tilings" in fast.path(world, task, many, 10)
         wrapped = cfg.make_agent(0)
         wrapped.step = wrapped.step  # as the peers comparison's timer does
         assert "wrapped" in fast.path(world, task, wrapped, 10)
@@ -369,7 +376,7 @@ def _scripted(last):
     return cfg, script
 
 
-@pytest.mark.parametrize("kind", ["tdavq", "grid"])
+@pytest.mark.parametrize("kind", ["tdavq", "grid", "tiles"])
 def test_peg_boundaries_judge_alike_on_both_paths(kind):
     """The scripted world's trial ends exactly at the insertion depth (the goal, not a bump);
     eight trials on each path agree in everything."""
@@ -377,7 +384,7 @@ def test_peg_boundaries_judge_alike_on_both_paths(kind):
     assert cfg_depth == cfg.task.insert_depth * cfg.task.unit  # Task's own product
     cfg = cfg.replace(learner_kind=kind)
     taken = fast.path(ScriptedPeg(script), cfg.make_task(), cfg.make_agent(2), cfg.max_steps)
-    assert isinstance(taken, fast.FastPeg), taken
+    assert isinstance(taken, fast.TilePeg if kind == "tiles" else fast.FastPeg), taken
     runs = []
     for use_fast in (False, True):
         world, agent = ScriptedPeg(script), cfg.make_agent(2)
@@ -409,3 +416,93 @@ def test_a_maze_with_states_that_round_runs_the_same_on_both_paths():
     ref, fst = both(cfg, 7, 30)
     assert ref[1]["appends"] > 10
     assert_same_run(ref, fst)
+
+
+def _tile_peers():
+    out = {}
+    for task in peers_lineup.TASKS:
+        for p in peers_lineup.peers_for(task) + peers_lineup.ablation_for(task):
+            if p.kind == "tiles":
+                out[(task, p.name)] = p
+    return out
+
+
+TILE_PEERS = _tile_peers()
+
+
+def _tile_config(task, peer, trials):
+    cfg = peers_lineup.task_config(task).replace(learner_kind="tiles", tiles=peer.tiles)
+    return cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize(("task", "name"), sorted(TILE_PEERS))
+def test_every_tile_coding_peer_runs_the_same_on_both_paths(task, name, seed):
+    """Tile coding as the peers comparison and the ablation run it, on their tasks: the maze
+    over the tables (features from the learner's own coder), the peg beside PyBullet (features
+    coded in the kernel from states that round); weights, traces, touched features and the
+    random streams all equal, and the kernel took every step."""
+    trials = 25 if task == "critical_maze" else 8
+    cfg = _tile_config(task, TILE_PEERS[(task, name)], trials)
+    ref, fst = both(cfg, seed, trials)
+    assert_same_run(ref, fst)
+    assert ref[1]["total_steps"] > 4000
+    assert ref[1]["n_cells"] > 100
+
+
+@pytest.mark.parametrize("traces", ["replacing", "accumulating"])
+def test_tile_traces_that_decay_fast_are_dropped_and_renormalised_alike(traces):
+    """lambda = 0.05: the stored traces' common factor falls below 1e-100 within a trial and
+    is renormalised, and features whose traces fell below the cutoff are dropped every 32
+    steps (both happen here: checked on the reference learner)."""
+    cfg = _small(lam=0.05).replace(learner_kind="tiles", tiles={"traces": traces})
+    agent = cfg.make_agent(4)
+    renorm, drops = [], []
+    step = agent.step
+
+    def watched(g, x, terminal=False, bumped=False):
+        zs, n = agent._zs, len(agent._act)
+        u = step(g, x, terminal, bumped)
+        renorm.append(agent._zs > zs)
+        drops.append(len(agent._act) < n)
+        return u
+
+    agent.step = watched
+    world = cfg.make_world()
+    try:
+        train(cfg, seed=4, trials=3, agent=agent, world=world, use_fast=False)
+    finally:
+        world.close()
+    assert any(renorm) and any(drops)
+    ref, fst = both(cfg, 4, 12)
+    assert_same_run(ref, fst)
+
+
+@pytest.mark.parametrize("n", [*range(1, 20), 31, 64, 127, 128])
+def test_the_kernels_sum_of_a_features_weights_is_numpys(n):
+    """w[f, u].sum() in NumPy (0.0 plus a pairwise sum) against the kernel's, on weights of
+    mixed magnitudes where the order of summation shows."""
+    from tdavq_ros.fast import kernel
+
+    rng = np.random.default_rng(n)
+    for _ in range(200):
+        w = rng.standard_normal((300, 3)) * 10.0 ** rng.integers(-8, 9, (300, 3))
+        f = rng.choice(300, n, replace=False).astype(np.int64)
+        assert kernel._pairwise(w, f, 1) == w[f, 1].sum()
+
+
+def test_a_peg_state_tile_coding_refuses_raises_alike_on_both_paths():
+    """A non-finite force mid-trial: tile coding raises in its step, after the step's first
+    half (traces set, counters moved), on both paths, and leaves the same learner behind."""
+    cfg, script = _scripted((0.0, 0.05, float("nan"), 0.0, 0.0))
+    peer = TILE_PEERS[("peg", "tiles 2x")]
+    cfg = cfg.replace(learner_kind="tiles", tiles=peer.tiles)
+    out = []
+    for use_fast in (False, True):
+        world, agent = ScriptedPeg(script), cfg.make_agent(2)
+        with pytest.raises(ValueError, match="finite") as e:
+            train(cfg, seed=2, trials=3, agent=agent, world=world, use_fast=use_fast)
+        assert agent.in_trial and agent.trial_steps == len(script) - 1
+        out.append((str(e.value), fast.run_state(agent, world)))
+    assert out[0][0] == out[1][0]
+    assert_same_run(([], out[0][1]), ([], out[1][1]))

@@ -178,3 +178,45 @@ def test_settings_reach_the_run_and_its_summary(tmp_path):
     )
     assert r["overrides"] == {} and r2["overrides"] == {"gamma": 0.99} and "resumed" not in r2
     assert r["gamma"] == 0.95 and r2["gamma"] == 0.99  # the learner was built with it
+
+
+def test_a_peer_learns_on_the_compiled_path_and_its_step_is_timed_on_the_reference(
+    tmp_path, monkeypatch
+):
+    """The same peer run with the fast path on and off: the same trials (the kernel's numbers
+    are the reference's), each summary saying which path it took, both with a learning-step
+    cost (timed on the reference path either way)."""
+    pytest.importorskip("numba", reason="the [fast] extra is not installed")
+    names = [p.name for p in peers_for("critical_maze")]
+    runs = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("TDAVQ_FAST", flag)
+        r = run_peer("critical_maze", names.index("tiles 5x"), 0, str(tmp_path / flag), 15)
+        d = tmp_path / flag / "critical_maze" / "tiles_5x" / "seed0"
+        runs[flag] = r, np.load(d / "steps.npy"), np.load(d / "success.npy")
+    assert runs["1"][0]["path"] == "compiled" and runs["0"][0]["path"] == "reference"
+    assert np.array_equal(runs["1"][1], runs["0"][1]) and runs["1"][1].sum() > 5000
+    assert np.array_equal(runs["1"][2], runs["0"][2])
+    assert runs["1"][0]["learn_us"] > 0 and runs["0"][0]["learn_us"] > 0
+
+
+@pytest.mark.parametrize("kind", ["tdavq", "tiles"])
+def test_the_learning_cost_is_timed_on_a_copy_that_leaves_the_learner_as_it_was(kind):
+    from tdavq_ros import fast
+    from tdavq_ros.experiments.peers import LEARN_TIMED, learning_cost
+    from tdavq_ros.training.runner import train
+
+    cfg = task_config("critical_maze").replace(learner_kind=kind)
+    world = cfg.make_world()
+    try:
+        agent, _ = train(cfg, seed=0, trials=3, world=world)
+        before = fast.run_state(agent, world)
+        ns = learning_cost(cfg, agent, world)
+        after = fast.run_state(agent, world)
+    finally:
+        world.close()
+    assert len(ns) >= LEARN_TIMED and min(ns) > 0
+    assert before["world_rng"] != after["world_rng"]  # further trials ran in the world ...
+    for k in before.keys() - {"world_rng"}:  # ... on a copy of the learner
+        a, b = before[k], after[k]
+        assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, k

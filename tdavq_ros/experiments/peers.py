@@ -4,13 +4,20 @@ Same worlds, tasks, rewards and trial budgets: TD-AVQ; the uniform grid with the
 the grid with optimistic initial values (q_init = the goal reward: the textbook answer for sparse
 rewards); tile-coded linear SARSA(lambda) at two tile sizes; and DQN (Stable-Baselines3, the
 optional ``baselines`` extra) through the same task wrapper. Per (task, learner) and seed it
-records the trials, the cost of a decision and of a learning step (median microseconds, timed in
-the same run), memory, and wall time; ``PEERS.md`` has the table, one figure per task the
+records the trials, the cost of a decision and of a learning step (median microseconds), memory,
+the path the run took and its wall time; ``PEERS.md`` has the table, one figure per task the
 learning curves.
+
+The learning run takes the compiled fast path where it can (``tdavq_ros.fast``: the same
+numbers). The learner's Python step is then timed apart, on the reference path: on a copy of
+the trained learner, over ``LEARN_TIMED`` steps of further trials (``learning_cost``), so the
+run itself is neither slowed nor changed. (Until 2026-12-18 one in 25 of the run's own steps
+was timed, which kept every run on the reference path.)
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import time
@@ -20,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from tdavq_ros import fast
 from tdavq_ros.experiments.backend import Run, execute
 from tdavq_ros.experiments.runs import summarize
 from tdavq_ros.training import run_config
@@ -40,6 +48,9 @@ from .peers_lineup import (
     task_config,
 )
 from .peers_report import verdict, write_report  # noqa: F401 (re-exported)
+
+#: Learning steps timed per run, on the reference path, on a copy of the trained learner.
+LEARN_TIMED = 2000
 
 
 def _timed_step(agent: Any, every: int, samples: list[int]) -> Callable[..., int]:
@@ -114,10 +125,11 @@ def run_peer(
     agent = cfg.make_agent(seed)
     world = cfg.make_world()
     task_obj = cfg.make_task()
-    learn_ns: list[int] = []
-    agent.step = _timed_step(agent, 25, learn_ns)
     try:
+        taken = fast.path(world, task_obj, agent, cfg.max_steps)
         agent, results = train(cfg, seed=seed, agent=agent, world=world)
+        wall = time.perf_counter() - t0
+        learn_ns = learning_cost(cfg, agent, world)
         decide_ns = _decision_cost(agent, world, task_obj)
     finally:
         world.close()
@@ -131,10 +143,11 @@ def run_peer(
         results,
         agent.n_cells,
         memory,
-        time.perf_counter() - t0,
+        wall,
         learn_ns,
         decide_ns,
         overrides,
+        path="reference" if isinstance(taken, str) else "compiled",
     )
 
 
@@ -151,8 +164,11 @@ def _finish(
     learn_ns: list[int],
     decide_ns: float,
     overrides: dict[str, float] | None,
+    path: str = "reference",
 ) -> dict[str, Any]:
-    """The run's summary (``summarize`` + the peers fields) and its per-trial arrays, on disk."""
+    """The run's summary (``summarize`` + the peers fields) and its per-trial arrays, on disk.
+    ``path``: how the learning run was stepped ("compiled" or "reference"); ``wall`` is its
+    time alone (the costs are timed after it)."""
 
     class _Memory:
         n_cells = memory
@@ -172,11 +188,27 @@ def _finish(
         exploration=cfg.learner.exploration,
         ez_mu=cfg.learner.ez_mu,
         persistence=cfg.learner.persistence,
+        path=path,
     )
     np.save(d / "steps.npy", np.array([r.steps for r in results]))
     np.save(d / "success.npy", np.array([r.success for r in results]))
     (d / "summary.json").write_text(json.dumps(s))
     return s
+
+
+def learning_cost(cfg: run_config.RunConfig, agent: Any, world: Any) -> list[int]:
+    """ns of the learner's own ``step`` (choose the next action and update), each of about
+    ``LEARN_TIMED`` steps timed, on the reference path: further trials of a copy of the
+    trained learner (exploring as it would next), in the run's world. The learner is left as
+    it was."""
+    a = copy.deepcopy(agent)
+    samples: list[int] = []
+    a.step = _timed_step(a, 1, samples)
+    for _ in range(LEARN_TIMED):  # a trial takes at least one step
+        if len(samples) >= LEARN_TIMED:
+            break
+        train(cfg, trials=1, agent=a, world=world, use_fast=False)
+    return samples
 
 
 def _decision_cost(agent: Any, world: Any, task: Any, n: int = 2000) -> float:

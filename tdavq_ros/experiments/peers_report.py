@@ -38,6 +38,16 @@ def _med(rows: list[dict[str, Any]], key: str, fmt: str = "{:.0f}", counted: boo
     return f"{text} ({len(v)}/{len(rows)})" if counted and len(v) < len(rows) else text
 
 
+def _paths(rows: list[dict[str, Any]]) -> str:
+    """How the seeds' runs were stepped: "compiled", "reference", or both with counts. Rows
+    from before the field existed ran on the reference path."""
+    kinds = [r.get("path", "reference") for r in rows]
+    names = sorted(set(kinds))
+    if len(names) == 1:
+        return names[0]
+    return ", ".join(f"{n} {kinds.count(n)}/{len(kinds)}" for n in names)
+
+
 def verdict(rows: dict[str, list[dict[str, Any]]]) -> list[str]:
     """Sentences from the measured rows: who solved most seeds, and every place a peer beats
     TD-AVQ (more seeds solved; as many and 90 % reached sooner or fewer steps; or 90 % reached
@@ -123,10 +133,13 @@ def write_report(
         ),
         "",
         "Decision: one greedy action on states of a rollout. Learning step: the learner's "
-        "step (choose the next action and update), timed on every 25th step; for DQN one "
-        "vector step of 4 worlds per transition, whose gradient step (one per 4 transitions) "
-        "mostly falls outside the median. All-in: the run's wall time per transition, world, "
-        "task and every update included — the amortised cost, comparable across learners. "
+        "Python step (choose the next action and update) on the reference path, each step of "
+        "about 2000 timed on further trials of a copy of the trained learner (rows run before "
+        "2026-12-18: every 25th step of the run itself); for DQN one vector step of 4 worlds "
+        "per transition, whose gradient step (one per 4 transitions) mostly falls outside the "
+        "median. All-in: the run's wall time per transition, world, task and every update "
+        "included, on the path the run took (compiled: the numba kernel of `tdavq_ros.fast`, "
+        "the same numbers; reference: Python) — the amortised cost. "
         f"Lucky: successes in a run's first {EARLY} trials (ε still near 1), median over seeds.",
         "",
     ]
@@ -138,8 +151,8 @@ def write_report(
             "",
             "| learner | trials | solved | last-100 success | lucky | first success "
             "| 90 % at trial | final steps (solved) | memory | decision µs | learning step µs "
-            "| all-in µs/step | wall s/seed | note |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| all-in µs/step | path | wall s/seed | note |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         series: dict[str, list[np.ndarray]] = {}
         rows: dict[str, list[dict[str, Any]]] = {}
@@ -152,7 +165,7 @@ def write_report(
                 continue
             if "skipped" in rs[0]:
                 lines.append(
-                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | – | – | skipped: "
+                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | – | – | – | skipped: "
                     f"{rs[0]['skipped']} |"
                 )
                 continue
@@ -173,7 +186,7 @@ def write_report(
                 f"{_med(solved, 'final_steps')} | {_med(rs, 'memory')} "
                 f"{rs[0]['memory_kind']} | {_med(rs, 'decide_us', '{:.1f}')} | "
                 f"{_med(rs, 'learn_us', '{:.1f}')} | {_med(rs, 'all_in_us', '{:.1f}')} | "
-                f"{_med(rs, 'wall_s')} | {peer.note} |"
+                f"{_paths(rs)} | {_med(rs, 'wall_s')} | {peer.note} |"
             )
         lines += ["", *verdict(rows)]
         fig = out / f"{stem}_{task}.png"

@@ -1,10 +1,11 @@
 """The compiled headless fast path: maze trials and peg steps in numba, the same numbers.
 
-``path(world, task, agent, max_steps)`` returns a ``FastMaze`` or a ``FastPeg`` when a run can
-take the fast path, or the reason it cannot (a string). It can when numba is installed (the
-``[fast]`` extra), the environment does not say ``TDAVQ_FAST=0``, the learner is exactly a
-``TDAVQ`` or a ``GridLearner`` whose ``step`` nobody wrapped (the peers comparison times it)
-and draws from PCG64 (``default_rng``), and the world is one
+``path(world, task, agent, max_steps)`` returns a ``FastMaze`` or a ``FastPeg`` (tile coding:
+a ``TileMaze`` or a ``TilePeg``) when a run can take the fast path, or the reason it cannot (a
+string). It can when numba is installed (the ``[fast]`` extra), the environment does not say
+``TDAVQ_FAST=0``, the learner is exactly a ``TDAVQ``, a ``GridLearner`` or a ``TileSarsa``
+(at most 128 tilings, two actions or more) whose ``step`` nobody wrapped on the instance and
+which draws from PCG64 (``default_rng``), and the world is one
 the kernel can drive: a deterministic maze (``move`` and ``pose_of``: ``sim_bridge.maze``) or
 the peg (``fast_step``: ``sim_bridge.peg``). Anything else runs on the reference path, which
 is always there.
@@ -12,15 +13,17 @@ is always there.
 A trial on the fast path: the world's ``reset`` (its random start, as ever) and the trainer's
 ``start_trial`` run in Python; then
 
-- maze: every step until the trial ends runs in one call, ``kernel.run_trial``, over tables of
-  the world and the task (``tables.py``);
+- maze: every step until the trial ends runs in one call, ``kernel.run_trial`` (tile coding:
+  ``kernel.tile_trial``), over tables of the world and the task (``tables.py``);
 - peg: each step is the world's PyBullet step (``fast_step``, five floats back) and one call
-  of ``kernel.peg_step``, which does the task's and the learner's work;
+  of ``kernel.peg_step`` (``kernel.tile_peg_step``), which does the task's and the learner's
+  work;
 
 on the learner's own arrays, drawing from the learner's own random stream (``rng.py``); then
 the trainer ends the trial in Python (merge, log, save). The result is the reference path's,
-bit for bit: every action, reward, codeword and Q value (``test/test_fast.py`` compares whole
-runs of every experiment of the reproduction, and ``bench/fast_equivalence.py`` full ones).
+bit for bit: every action, reward, codeword, Q value and tile weight (``test/test_fast.py``
+compares whole runs of every experiment of the reproduction and of every tile-coding peer,
+and ``bench/fast_equivalence.py`` full ones).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import numpy as np
 
 from tdavq_ros.core.grid import GridLearner
 from tdavq_ros.core.tdavq import TDAVQ
+from tdavq_ros.core.tiles import TileSarsa
 
 from .tables import MazeTables, TooLarge
 
@@ -64,15 +68,25 @@ def wanted() -> bool:
     return os.environ.get("TDAVQ_FAST", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
-def path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | FastPeg | str:
-    """A fast path for this run, or why there is none. ``task``: a task object of the run's
-    parameters that the fast path may step (not the trainer's own)."""
+#: At most this many tilings: NumPy sums more terms by halves, which the kernel does not.
+MAX_TILINGS = 128
+
+
+def path(world: Any, task: Any, agent: Any, max_steps: int) -> _Kernel | str:
+    """A fast path for this run (``FastMaze``, ``FastPeg``, ``TileMaze`` or ``TilePeg``), or
+    why there is none. ``task``: a task object of the run's parameters that the fast path may
+    step (not the trainer's own)."""
     if _k is None:
         return _MISSING
     if not wanted():
         return "TDAVQ_FAST=0"
-    if type(agent) not in (TDAVQ, GridLearner):
+    tiles = type(agent) is TileSarsa
+    if type(agent) not in (TDAVQ, GridLearner) and not tiles:
         return f"no kernel for the learner {type(agent).__name__}"
+    if tiles and agent.coder.n_tilings > MAX_TILINGS:
+        return f"more than {MAX_TILINGS} tilings ({agent.coder.n_tilings})"
+    if tiles and agent.config.n_actions < 2:
+        return "tile coding with one action (NumPy sums its single column differently)"
     if "step" in vars(agent):  # someone wraps the step (peers time it): it must be called
         return "the learner's step is wrapped on the instance"
     if type(agent.rng.bit_generator) is not np.random.PCG64:
@@ -81,11 +95,13 @@ def path(world: Any, task: Any, agent: Any, max_steps: int) -> FastMaze | FastPe
     if kind == "maze":
         if not (hasattr(world, "move") and hasattr(world, "pose_of")):
             return f"the world ({type(world).__name__}) is not a tabular maze"
-        return _stepped_alike(world, "move") or FastMaze(world, task, agent, max_steps)
+        cls = TileMaze if tiles else FastMaze
+        return _stepped_alike(world, "move") or cls(world, task, agent, max_steps)
     if kind == "peg":
         if not hasattr(world, "fast_step"):
             return f"the world ({type(world).__name__}) has no fast_step for the peg"
-        return _stepped_alike(world, "fast_step") or FastPeg(world, task, agent, max_steps)
+        cls = TilePeg if tiles else FastPeg
+        return _stepped_alike(world, "fast_step") or cls(world, task, agent, max_steps)
     return f"no kernel for the task {kind!r}"
 
 
@@ -111,6 +127,19 @@ COUNTERS = ("trial", "total_steps", "td_updates", "appends", "merges", "n_cells"
 def run_state(agent: Any, world: Any) -> dict[str, Any]:
     """Everything a run leaves in the learner and in the world's random stream: what two runs
     on the two paths must agree on (``test/test_fast.py``, ``bench/fast_equivalence.py``)."""
+    if type(agent) is TileSarsa:
+        return {
+            "w": agent.w.copy(),
+            "eligibility": agent.eligibility,
+            "touched": agent._touched.copy(),
+            "traced": np.sort(agent._act),  # the features with traces (kept in any order)
+            "zs": agent._zs,
+            "features": agent._f.copy(),
+            "rng": agent.rng.bit_generator.state,
+            "world_rng": world.np_random.bit_generator.state,
+            **{k: getattr(agent, k) for k in ("trial", "total_steps", "n_cells", "epsilon")},
+            **{k: getattr(agent, k) for k in ("u_t", "ez_u", "ez_until", "in_trial")},
+        }
     s = {
         "q": agent.q.copy(),
         "codewords": agent.codewords.copy(),
@@ -128,7 +157,7 @@ def _tables_for(world: Any, task: Any, agent: Any) -> MazeTables:
     a world (seeds of one experiment, a benchmark's repeats) explore it once."""
     cache = world.__dict__.setdefault("_tdavq_fast_tables", {})
     cfg = agent.config
-    key = (task.params, tuple(cfg.scale), cfg.state_limit, cfg.dim)
+    key = (type(agent).kind, task.params, tuple(cfg.scale), cfg.state_limit, cfg.dim)
     if key not in cache:
         cache[key] = MazeTables(world, task, agent)
     return cache[key]
@@ -159,12 +188,14 @@ class _Kernel:
                 cfg.ez_max,
                 self.max_steps,
                 self.avq,
+                getattr(agent, "traces", "") == "replacing",  # tile coding's traces
             ],
             dtype=np.int64,
         )
-        self.cf = np.array(
-            [cfg.gamma, agent._gl, cfg.alpha, cfg.chi, cfg.delta**2, cfg.q_init, cfg.ez_mu]
-        )
+        self.cf = np.array(  # gamma * lambda: TDLearner._gl's product (tile coding's too)
+            [cfg.gamma, cfg.gamma * cfg.lam, cfg.alpha, cfg.chi, cfg.delta**2, cfg.q_init,
+             cfg.ez_mu]
+        )  # fmt: skip
         self.steps = 0  # steps run in the kernel
 
     def _load(self, trainer: Any) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray]:
@@ -235,30 +266,50 @@ class _Kernel:
         return end
 
 
-class FastMaze(_Kernel):
+class _OnTables:
+    """A maze on the world's tables: the trial's start as a table position."""
+
+    tables: MazeTables
+    off: str  # set when a table turned out unusable: the reference path runs
+
+    def _start(self, info: dict[str, Any]) -> int:
+        """The table index of the trial's start, or -1 when the tables cannot take it."""
+        if self.off:
+            return -1
+        try:
+            p = self.tables.ensure(info["position"])
+        except TooLarge as e:
+            self.off = str(e)
+            return -1
+        if not self.tables.valid:
+            self.off = "a reachable state or reward would be refused"
+            return -1
+        return p
+
+    def _end(self, trainer: Any, end: str, p_end: int, ret: float) -> None:
+        """The task's last pose, then the trainer's end of the trial."""
+        t = self.tables
+        trainer.task.reset({"pose": t.world.pose_of(*t._pos[p_end])})
+        trainer.finish_trial(end, ret)
+
+
+class FastMaze(_Kernel, _OnTables):
     """Runs whole maze trials in the compiled kernel, over the world's tables (module notes)."""
 
     def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
         super().__init__(agent, max_steps)
         self.tables = _tables_for(world, task, agent)
         self._cellof = np.zeros(1, dtype=np.int64)
-        self.off = ""  # set when a table turned out unusable: the reference path runs
+        self.off = ""
 
     def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any = None) -> bool:
         """Run the trial the trainer has just started (from ``info["position"]``) to its end,
         and end it in the trainer. False (nothing changed) when the fast path cannot take it:
         the caller steps it on the reference path."""
-        if self.off:
-            return False
-        try:
-            p = self.tables.ensure(info["position"])
-        except TooLarge as e:
-            self.off = str(e)
+        p = self._start(info)
+        if p < 0:
             return False
         t = self.tables
-        if not t.valid:
-            self.off = "a reachable state or reward would be refused"
-            return False
         if not self.avq and len(self._cellof) != len(t):
             quant = self.agent._quantize
             self._cellof = np.array([quant(x, -1) for x in t.arrays[4].tolist()], dtype=np.int64)
@@ -268,9 +319,7 @@ class FastMaze(_Kernel):
         out = _k.run_trial(iv, fv, self.ci, self.cf, nxt, rew, term, bmp, xs, self._cellof,
                            *arrays, rs)  # fmt: skip
         end = self._store(iv, fv, out, rs)
-        p_end = t._pos[int(iv[_k.POS])]
-        trainer.task.reset({"pose": t.world.pose_of(*p_end)})  # the task's last pose
-        trainer.finish_trial(end, float(fv[_k.RET]))
+        self._end(trainer, end, int(iv[_k.POS]), float(fv[_k.RET]))
         return True
 
 
@@ -315,6 +364,117 @@ class FastPeg(_Kernel):
         trainer.ret = float(fv[k.RET])
         if u == k.REFUSED:
             self.agent._scaled(list(o))  # raises the reference's error, naming the value
+            raise AssertionError(f"the kernel refused a state the learner takes: {o}")
+        trainer.finish_trial(end, trainer.ret)
+        return True
+
+
+class _TileKernel(_Kernel):
+    """Tile coding's state (``TileSarsa``) moved into the kernel's arrays and back. Its weights,
+    traces and touched flags are fixed-size arrays the kernel updates in place."""
+
+    def __init__(self, agent: Any, max_steps: int) -> None:
+        super().__init__(agent, max_steps)
+        self.cf[_k.ALPHA] = agent.alpha  # alpha / n_tilings
+        n = agent.coder.n_features
+        self.act = np.zeros(n, dtype=np.int64)
+        self.inact = np.zeros(n, dtype=np.uint8)
+        self.qbuf = np.zeros(agent.config.n_actions)
+
+    def _load(self, trainer: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(iv, fv, the active features, the random stream) of the trial the trainer started."""
+        a, k = self.agent, _k
+        iv = np.zeros(13, dtype=np.int64)
+        iv[k.U_T], iv[k.TOTAL], iv[k.TRIAL_STEPS] = a.u_t, a.total_steps, a.trial_steps
+        iv[k.EZ_U], iv[k.EZ_UNTIL] = a.ez_u, a.ez_until
+        n = len(a._act)
+        iv[k.NACT] = n
+        self.act[:n] = a._act
+        self.inact[a._act] = 1
+        fv = np.array([0.0, 0.0, 0.0, a._zs, trainer.ret, a.epsilon, 0.0, 0.0])
+        return iv, fv, np.array(a._f, dtype=np.int64), rng.pack(a.rng)
+
+    def _store(self, iv: np.ndarray, fv: np.ndarray, f: np.ndarray, rs: np.ndarray) -> str:
+        """TileSarsa's Python state as its own steps would have left it; the trial's end."""
+        a, k = self.agent, _k
+        a.u_t, a.total_steps = int(iv[k.U_T]), int(iv[k.TOTAL])
+        a.trial_steps = int(iv[k.TRIAL_STEPS])
+        a.ez_u, a.ez_until = int(iv[k.EZ_U]), int(iv[k.EZ_UNTIL])
+        n = int(iv[k.NACT])
+        a._act = self.act[:n].copy()
+        a._act_set = set(a._act.tolist())
+        self.inact[a._act] = 0
+        a._zs = float(fv[k.ZS])
+        a._f = f
+        rng.unpack(rs, a.rng)
+        self.steps += int(iv[k.TRIAL_STEPS])
+        end = {k.GOAL: "goal", k.LIMIT: "limit"}.get(int(iv[k.END]), "")
+        if end == "goal":
+            a.in_trial = False
+        return end
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        a = self.agent
+        return a.w, a.z, a._touched, self.act, self.inact
+
+
+class TileMaze(_TileKernel, _OnTables):
+    """Whole maze trials of tile coding in the kernel, over the world's tables."""
+
+    def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
+        super().__init__(agent, max_steps)
+        self.tables = _tables_for(world, task, agent)
+        self._feat = np.zeros((0, agent.coder.n_tilings), dtype=np.int64)
+        self.off = ""
+
+    def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any = None) -> bool:
+        """As ``FastMaze.run_trial``."""
+        p = self._start(info)
+        if p < 0:
+            return False
+        t = self.tables
+        if len(self._feat) != len(t):  # the learner's own features of every position
+            self._feat = np.array([self.agent._features(x) for x in t.arrays[4]], dtype=np.int64)
+        iv, fv, f, rs = self._load(trainer)
+        iv[_k.POS] = p
+        nxt, rew, term, _, _ = t.arrays
+        w, z, touched, act, inact = self._arrays()
+        _k.tile_trial(iv, fv, self.ci, self.cf, nxt, rew, term, self._feat, w, z, touched, act,
+                      inact, f, self.qbuf, rs)  # fmt: skip
+        end = self._store(iv, fv, f, rs)
+        self._end(trainer, end, int(iv[_k.POS]), float(fv[_k.RET]))
+        return True
+
+
+class TilePeg(_TileKernel):
+    """Peg trials of tile coding, one compiled step at a time beside the world's PyBullet step."""
+
+    def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
+        super().__init__(agent, max_steps)
+        self.world = world
+        self.tf = np.array([*task.peg_rule(), 0.0])
+        c = agent.coder
+        self.coder = (agent._inv, c.low, c.tile, c._offsets, c._hi, c._strides, c._base)
+        self.xb = np.zeros(agent.config.dim)
+        self.f2 = np.zeros(c.n_tilings, dtype=np.int64)
+
+    def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any) -> bool:
+        """As ``FastPeg.run_trial``: raises the learner's ValueError for a refused state."""
+        k = _k
+        iv, fv, f, rs = self._load(trainer)
+        fv[k.PREV_X], fv[k.PREV_Y] = float(obs["pose"][0]), float(obs["pose"][1])
+        args = (iv, fv, self.ci, self.cf, self.tf, self.xb, *self.coder, *self._arrays(), f,
+                self.f2, self.qbuf, rs)  # fmt: skip
+        peg_step, world_step = k.tile_peg_step, self.world.fast_step
+        u = int(iv[k.U_T])
+        while u >= 0:
+            o = world_step(u)
+            u = peg_step(*o, *args)
+        end = self._store(iv, fv, f.copy(), rs)
+        trainer.task.reset({"pose": np.array(o[:2]), "wrench": np.array(o[2:])})
+        trainer.ret = float(fv[k.RET])
+        if u == k.REFUSED:
+            self.agent._features(np.array(o))  # raises the reference's error, naming the value
             raise AssertionError(f"the kernel refused a state the learner takes: {o}")
         trainer.finish_trial(end, trainer.ret)
         return True

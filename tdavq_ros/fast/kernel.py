@@ -1,11 +1,12 @@
 """Fig. 3's step compiled with numba: ``TDLearner.step`` and the trainer's running branch, line
 for line, on the learner's own arrays; whole maze trials over the world's tables
-(``run_trial``) and single peg steps beside PyBullet (``peg_step``).
+(``run_trial``) and single peg steps beside PyBullet (``peg_step``). Tile coding's
+``TileSarsa.step`` likewise, at the end (``tile_trial``, ``tile_peg_step``).
 
-Read beside ``core/learner.py`` and ``core/tdavq.py``: each block below names the method it
-mirrors. The arithmetic is the same IEEE operations in the same order (no fastmath, so LLVM
-contracts nothing into an FMA): the quantizer's squared distances are summed over the
-dimensions in order, as ``core.quantizer`` sums them (NumPy adding rows in turn). The
+Read beside ``core/learner.py``, ``core/tdavq.py`` and ``core/tiles.py``: each block below names
+the method it mirrors. The arithmetic is the same IEEE operations in the same order (no
+fastmath, so LLVM contracts nothing into an FMA): the quantizer's squared distances are summed
+over the dimensions in order, as ``core.quantizer`` sums them (NumPy adding rows in turn). The
 random draws are the same draws from the learner's own PCG64 stream (``rng.py``), and arrays
 grow by doubling as the reference's do.
 
@@ -85,8 +86,8 @@ def _dist2(x, cc, i):
 
 
 @njit(cache=True)
-def _policy(iv, fv, ci, cf, q, wslot, wq, c, rs):
-    """learner.explore, then TDLearner._policy's greedy choice and its tie-break."""
+def _explore(iv, fv, ci, cf, rs):
+    """learner.explore: the ez run's action, a uniform one with probability epsilon, or -1."""
     if ci[EZ] and iv[TOTAL] < iv[EZ_UNTIL]:
         return iv[EZ_U]
     eps = fv[EPS]
@@ -96,7 +97,21 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rs):
             iv[EZ_U] = u
             iv[EZ_UNTIL] = iv[TOTAL] + min(zipf(rs, cf[EZ_MU]), ci[EZ_MAX])
         return u
-    row = _qrow(q, wslot, wq, c)
+    return -1
+
+
+@njit(cache=True)
+def _policy(iv, fv, ci, cf, q, wslot, wq, c, rs):
+    """learner.explore, then TDLearner._policy's greedy choice and its tie-break."""
+    u = _explore(iv, fv, ci, cf, rs)
+    if u >= 0:
+        return u
+    return _greedy(_qrow(q, wslot, wq, c), ci[TIE_FIRST], rs)
+
+
+@njit(cache=True)
+def _greedy(row, tie_first, rs):
+    """The first maximum of row, or (ties, unless tie_first) one of them drawn uniformly."""
     best = _row_max(row)
     n_ties, first = 0, -1
     for j in range(row.shape[0]):
@@ -104,7 +119,7 @@ def _policy(iv, fv, ci, cf, q, wslot, wq, c, rs):
             if first < 0:
                 first = j
             n_ties += 1
-    if ci[TIE_FIRST] or n_ties == 1:
+    if tie_first or n_ties == 1:
         return first
     k = integers(rs, n_ties)
     for j in range(row.shape[0]):
@@ -334,6 +349,18 @@ def _grid_cell(x, axes):
 
 
 @njit(cache=True)
+def _peg_rule(px, py, fv, tf):
+    """Task.step on a peg pose (blocked=None: the pose moved less than half a step):
+    (reward, terminal, bumped)."""
+    dx, dy = px - fv[PREV_X], py - fv[PREV_Y]
+    fv[PREV_X], fv[PREV_Y] = px, py
+    bumped = dx * dx + dy * dy < tf[HALF_STEP2]
+    terminal = -py >= tf[INSERT]
+    g = tf[GOAL_R] if terminal else (tf[BUMP_R] if bumped else tf[STEP_R])
+    return g, terminal, bumped
+
+
+@njit(cache=True)
 def peg_step(
     px, py, fx, fy, mz, iv, fv, ci, cf, tf, xb, axes,
     q, visits, wslot, wrows, wq, wz, cc, chalf2, rs,
@@ -343,12 +370,7 @@ def peg_step(
     ENDED (iv[END] says how), REFUSED (the state is out of range or not finite: the task has
     moved on, the learner has not, as when the reference raises) or NEED_ROOM (``grow``
     before the next step; the action is iv[U_T])."""
-    # -- Task.step (blocked=None: the pose moved less than half a step) ---------------------
-    dx, dy = px - fv[PREV_X], py - fv[PREV_Y]
-    fv[PREV_X], fv[PREV_Y] = px, py
-    bumped = dx * dx + dy * dy < tf[HALF_STEP2]
-    terminal = -py >= tf[INSERT]
-    g = tf[GOAL_R] if terminal else (tf[BUMP_R] if bumped else tf[STEP_R])
+    g, terminal, bumped = _peg_rule(px, py, fv, tf)
     # -- TDLearner._scaled ---------------------------------------------------------------------
     xb[0], xb[1], xb[2], xb[3], xb[4] = px, py, fx, fy, mz
     for j in range(5):
@@ -367,3 +389,187 @@ def peg_step(
     if full(iv, ci, q, wq, cc):
         return NEED_ROOM
     return iv[U_T]
+
+
+# -- tile coding (core/tiles.py, TileSarsa) ---------------------------------------------------
+# iv[NACT]: how many features have traces (act[:n], in the order they entered; inact flags
+# them). ci[REPLACING]: replacing traces (else accumulating). A tile step never grows anything.
+NACT = 12
+REPLACING = 14
+TRACE_CUTOFF = 1e-8  # tiles.TRACE_CUTOFF
+
+
+@njit(cache=True)
+def _pairwise(w, f, u):
+    """w[f, u].sum(): NumPy's sum of a 1-D array (0.0 plus its pairwise sum: in order below 8
+    terms, eight running sums combined pairwise up to 128). More than 128 terms: not here
+    (the fast path refuses such a tiling)."""
+    n = f.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += w[f[i], u]
+        return 0.0 + res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = w[f[j], u]
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += w[f[i + j], u]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += w[f[i], u]
+        i += 1
+    return 0.0 + res
+
+
+@njit(cache=True)
+def _tile_policy(iv, fv, ci, cf, w, f, qbuf, rs):
+    """TileSarsa._policy: explore, else the greedy action of w[f].sum(axis=0) (NumPy adds the
+    rows in turn), ties drawn uniformly."""
+    u = _explore(iv, fv, ci, cf, rs)
+    if u >= 0:
+        return u
+    for j in range(qbuf.shape[0]):
+        qbuf[j] = 0.0
+    for i in range(f.shape[0]):
+        for j in range(qbuf.shape[0]):
+            qbuf[j] += w[f[i], j]
+    return _greedy(qbuf, False, rs)
+
+
+@njit(cache=True)
+def _tile_update(w, z, act, n, k):
+    """w[act] += k * z[act]."""
+    for i in range(n):
+        a = act[i]
+        for j in range(w.shape[1]):
+            w[a, j] += k * z[a, j]
+
+
+@njit(cache=True)
+def _tile_begin(iv, fv, ci, w, z, f, act, inact):
+    """TileSarsa.step up to its terminal test: Q(x, u), the traces of the active features,
+    the counters. Returns Q(x, u)."""
+    u = iv[U_T]
+    q_sa = _pairwise(w, f, u)
+    inv = 1.0 / fv[ZS]
+    for i in range(f.shape[0]):
+        a = f[i]
+        if ci[REPLACING]:
+            for j in range(z.shape[1]):
+                z[a, j] = 0.0
+            z[a, u] = inv
+        else:
+            z[a, u] += inv
+    n = iv[NACT]
+    for i in range(f.shape[0]):
+        a = f[i]
+        if not inact[a]:
+            inact[a] = 1
+            act[n] = a
+            n += 1
+    iv[NACT] = n
+    iv[TOTAL] += 1
+    iv[TRIAL_STEPS] += 1
+    return q_sa
+
+
+@njit(cache=True)
+def _tile_end(iv, fv, ci, cf, g, q_sa, w, z, act, inact, f, f2, touched, qbuf, rs):
+    """The rest of a non-terminal TileSarsa.step on the next state's features f2, then the
+    trainer's sum of the return and its step limit."""
+    for i in range(f2.shape[0]):
+        touched[f2[i]] = True
+    u2 = _tile_policy(iv, fv, ci, cf, w, f2, qbuf, rs)
+    delta = g + cf[GAMMA] * _pairwise(w, f2, u2) - q_sa
+    n = iv[NACT]
+    _tile_update(w, z, act, n, cf[ALPHA] * delta * fv[ZS])
+    fv[ZS] *= cf[GL]
+    if fv[ZS] < RENORM:
+        for i in range(n):
+            for j in range(z.shape[1]):
+                z[act[i], j] *= fv[ZS]
+        fv[ZS] = 1.0
+    if iv[TOTAL] % 32 == 0:  # drop the features whose traces all fell below the cutoff
+        k = 0
+        for i in range(n):
+            a = act[i]
+            top = 0.0
+            for j in range(z.shape[1]):
+                v = abs(z[a, j])
+                if j == 0 or v > top:
+                    top = v
+            if top * fv[ZS] >= TRACE_CUTOFF:
+                act[k] = a
+                k += 1
+            else:
+                for j in range(z.shape[1]):
+                    z[a, j] = 0.0
+                inact[a] = 0
+        iv[NACT] = k
+    for i in range(f.shape[0]):
+        f[i] = f2[i]
+    iv[U_T] = u2
+    fv[RET] += g
+    iv[END] = LIMIT if iv[TRIAL_STEPS] >= ci[MAX_STEPS] else RUNNING
+
+
+@njit(cache=True)
+def _tile_terminal(iv, fv, cf, g, q_sa, w, z, act):
+    """A terminal TileSarsa.step's update; the trial has reached the goal."""
+    _tile_update(w, z, act, iv[NACT], cf[ALPHA] * (g - q_sa) * fv[ZS])
+    fv[RET] += g
+    iv[END] = GOAL
+
+
+@njit(cache=True)
+def tile_trial(iv, fv, ci, cf, nxt, rew, term, feat, w, z, touched, act, inact, f, qbuf, rs):
+    """Maze steps of tile coding over the tables (feat[p]: the features of position p) from
+    iv[POS] until the goal or MAX_STEPS; iv[END] says which."""
+    iv[END] = RUNNING
+    while iv[END] == RUNNING:
+        p, u = iv[POS], iv[U_T]
+        pn = nxt[p, u]
+        iv[POS] = pn
+        g = rew[p, u]
+        q_sa = _tile_begin(iv, fv, ci, w, z, f, act, inact)
+        if term[p, u]:
+            _tile_terminal(iv, fv, cf, g, q_sa, w, z, act)
+        else:
+            _tile_end(iv, fv, ci, cf, g, q_sa, w, z, act, inact, f, feat[pn], touched, qbuf, rs)
+
+
+@njit(cache=True)
+def tile_features(x, inv, low, tile, offsets, hi, strides, base, out):
+    """TileSarsa._features (TileCoder.active of x * inv) into out; False if x is not finite."""
+    for j in range(x.shape[0]):
+        if not np.isfinite(x[j]):
+            return False
+    for k in range(out.shape[0]):
+        idx = base[k]
+        for j in range(x.shape[0]):
+            i = int(np.floor((x[j] * inv[j] - low[j] + offsets[k, j]) / tile[j]))
+            idx += (0 if i < 0 else hi[j] if i > hi[j] else i) * strides[j]
+        out[k] = idx
+    return True
+
+
+@njit(cache=True)
+def tile_peg_step(px, py, fx, fy, mz, iv, fv, ci, cf, tf, xb, inv, low, tile, offsets, hi,
+                  strides, base, w, z, touched, act, inact, f, f2, qbuf, rs):  # fmt: skip
+    """peg_step for tile coding: Task.step, then TileSarsa.step, which computes the next
+    state's features after its terminal test (a state that is not finite is REFUSED there,
+    with the step's first half done, as when the reference raises)."""
+    g, terminal, bumped = _peg_rule(px, py, fv, tf)
+    q_sa = _tile_begin(iv, fv, ci, w, z, f, act, inact)
+    if terminal:
+        _tile_terminal(iv, fv, cf, g, q_sa, w, z, act)
+        return ENDED
+    xb[0], xb[1], xb[2], xb[3], xb[4] = px, py, fx, fy, mz
+    if not tile_features(xb, inv, low, tile, offsets, hi, strides, base, f2):
+        return REFUSED
+    _tile_end(iv, fv, ci, cf, g, q_sa, w, z, act, inact, f, f2, touched, qbuf, rs)
+    return ENDED if iv[END] != RUNNING else iv[U_T]

@@ -3,7 +3,8 @@ move ends and what the task makes of it. Plain numpy, no numba.
 
 Every entry is computed by the reference objects themselves: the world's ``move`` (its own ray
 casts), its ``pose_of``, the task's ``step`` (reward, terminal, bump) and the learner's
-``_scaled`` (the state it learns from). A run over the tables therefore sees exactly what a run
+``_scaled`` (the state it learns from; tile coding, which scales and codes a state itself:
+the state, checked by its ``_features``). A run over the tables therefore sees exactly what a run
 through ``world.step`` and ``task.step`` sees, bit for bit, as long as the world is the pure
 function of (position, action) that its ``move`` promises.
 
@@ -23,6 +24,16 @@ import numpy as np
 MAX_POSITIONS = 500_000
 
 
+def _checked(agent: Any) -> Any:
+    """The state as it is, once the learner's ``_features`` has accepted it (or raised)."""
+
+    def state(x: np.ndarray) -> list[float]:
+        agent._features(x)
+        return np.asarray(x, dtype=float).tolist()
+
+    return state
+
+
 class TooLarge(Exception):
     """The reachable set outgrew ``MAX_POSITIONS``."""
 
@@ -32,13 +43,15 @@ class MazeTables:
 
     Arrays (P positions, A actions): ``nxt[p, a]`` the position index a move ends at,
     ``reward``, ``terminal`` and ``bumped`` as the task reports them for that move, ``xs[p]``
-    the learner's scaled state at p and ``pose[p]`` the pose (m). ``valid`` is False when some
-    entry would make the reference path raise (a refused state or a non-finite reward): then
-    only the reference path may run, and it raises where it always did.
+    the learner's scaled state at p (tile coding: the state) and ``pose[p]`` the pose (m).
+    ``valid`` is False when some entry would make the reference path raise (a refused state or
+    a non-finite reward): then only the reference path may run, and it raises where it always
+    did.
     """
 
     def __init__(self, world: Any, task: Any, agent: Any) -> None:
         self.world, self.task, self.agent = world, task, agent
+        self._scaled = getattr(agent, "_scaled", None) or _checked(agent)
         self.n_actions = int(task.n_actions)
         self.index: dict[tuple[float, float], int] = {}
         self._pos: list[tuple[float, float]] = []
@@ -73,7 +86,7 @@ class MazeTables:
             for rows in (self._nxt, self._rew, self._term, self._bump):
                 rows.append([])
             try:
-                xs = self.agent._scaled(self.task.state({"pose": self.world.pose_of(*pos)}))
+                xs = self._scaled(self.task.state({"pose": self.world.pose_of(*pos)}))
             except ValueError:
                 self.valid = False
                 xs = [0.0] * int(self.agent.config.dim)
