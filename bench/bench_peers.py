@@ -6,7 +6,10 @@ projected wall time of ``tdavq experiment peers`` against the issue's 60-minute 
 Each learner runs a few early trials (exploration near 1, so every trial runs to the step
 limit: the cost of a learner that has not solved the task, which is what dominates the
 comparison) through the same code path as the experiment (``peers.run_peer``), and the figure
-is the marginal wall time per transition (runs of n and 2n trials), world and task included.
+is the marginal wall time per transition (runs of n and 2n trials, after a one-trial warm-up
+that loads the compiled kernel), world and task included, on the path the experiment takes
+(the compiled one where it can). The costs timed after each run (``learning_cost``, the
+decision rollouts) are outside the runs' wall times and so outside the projection.
 The projection multiplies it by every trial of the budget at the step limit, so it is an
 upper bound for learners that solve the task (their trials get shorter), and divides by the
 number of parallel jobs. DQN's early trials are cheaper than its late ones (random actions
@@ -45,6 +48,7 @@ def main() -> None:
                 # marginal cost: runs of n and 2n trials, so set-up and the decision-cost
                 # measurement at the end cancel out
                 n = max(args.trials, int(np.ceil(args.trials / p.trial_share)))
+                peers.run_peer(task, pi, 2, out, 1, args.dqn_share)  # warm-up
                 r1 = peers.run_peer(task, pi, 0, out, n, args.dqn_share)
                 r2 = peers.run_peer(task, pi, 1, out, 2 * n, args.dqn_share)
                 steps = r2["total_steps"] - r1["total_steps"]

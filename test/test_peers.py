@@ -220,3 +220,16 @@ def test_the_learning_cost_is_timed_on_a_copy_that_leaves_the_learner_as_it_was(
     for k in before.keys() - {"world_rng"}:  # ... on a copy of the learner
         a, b = before[k], after[k]
         assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, k
+
+
+def test_the_path_column_says_what_ran_every_step():
+    from types import SimpleNamespace
+
+    from tdavq_ros.experiments.peers import path_taken
+    from tdavq_ros.training.trial_log import TrialResult
+
+    res = [TrialResult(i + 1, 30, 0.0, False, 1, 0.5, 0, "limit") for i in range(4)]
+    assert path_taken(SimpleNamespace(steps=120), res) == "compiled"
+    assert path_taken(SimpleNamespace(steps=30), res) == "compiled 25%"
+    assert path_taken(SimpleNamespace(steps=0), res) == "reference"  # tables turned off
+    assert path_taken("no kernel for the learner DQN", res) == "reference"

@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from tdavq_ros import fast
 from tdavq_ros.experiments.backend import Run, execute
 from tdavq_ros.experiments.runs import summarize
 from tdavq_ros.training import run_config
@@ -125,9 +124,9 @@ def run_peer(
     agent = cfg.make_agent(seed)
     world = cfg.make_world()
     task_obj = cfg.make_task()
+    taken: list[Any] = []
     try:
-        taken = fast.path(world, task_obj, agent, cfg.max_steps)
-        agent, results = train(cfg, seed=seed, agent=agent, world=world)
+        agent, results = train(cfg, seed=seed, agent=agent, world=world, on_fast=taken.append)
         wall = time.perf_counter() - t0
         learn_ns = learning_cost(cfg, agent, world)
         decide_ns = _decision_cost(agent, world, task_obj)
@@ -147,7 +146,7 @@ def run_peer(
         learn_ns,
         decide_ns,
         overrides,
-        path="reference" if isinstance(taken, str) else "compiled",
+        path=path_taken(taken[0], results),
     )
 
 
@@ -196,6 +195,17 @@ def _finish(
     return s
 
 
+def path_taken(fast_path: Any, results: list[TrialResult]) -> str:
+    """ "compiled" when the fast path ran every step of the run, "reference" when it ran none
+    (or there was none), else "compiled k%" (a maze table that turned out unusable hands the
+    rest of the run to the reference path)."""
+    steps = sum(r.steps for r in results)
+    ran = 0 if isinstance(fast_path, str) else fast_path.steps
+    if ran >= steps:
+        return "compiled" if steps else "reference"
+    return f"compiled {ran / steps:.0%}" if ran else "reference"
+
+
 def learning_cost(cfg: run_config.RunConfig, agent: Any, world: Any) -> list[int]:
     """ns of the learner's own ``step`` (choose the next action and update), each of about
     ``LEARN_TIMED`` steps timed, on the reference path: further trials of a copy of the
@@ -207,7 +217,10 @@ def learning_cost(cfg: run_config.RunConfig, agent: Any, world: Any) -> list[int
     for _ in range(LEARN_TIMED):  # a trial takes at least one step
         if len(samples) >= LEARN_TIMED:
             break
-        train(cfg, trials=1, agent=a, world=world, use_fast=False)
+        try:
+            train(cfg, trials=1, agent=a, world=world, use_fast=False)
+        except ValueError:  # a state the copy refuses: the run's results stand; time no more
+            break
     return samples
 
 

@@ -139,7 +139,8 @@ def write_report(
         "per transition, whose gradient step (one per 4 transitions) mostly falls outside the "
         "median. All-in: the run's wall time per transition, world, task and every update "
         "included, on the path the run took (compiled: the numba kernel of `tdavq_ros.fast`, "
-        "the same numbers; reference: Python) — the amortised cost. "
+        "the same numbers; reference: Python) — the amortised cost; wall: the learning run "
+        "alone (before 2026-12-18 it included the decision rollouts). "
         f"Lucky: successes in a run's first {EARLY} trials (ε still near 1), median over seeds.",
         "",
     ]
@@ -164,10 +165,7 @@ def write_report(
             if not rs:
                 continue
             if "skipped" in rs[0]:
-                lines.append(
-                    f"| {peer.name} | – | – | – | – | – | – | – | – | – | – | – | – | skipped: "
-                    f"{rs[0]['skipped']} |"
-                )
+                lines.append(f"| {peer.name} |{' – |' * 13} skipped: {rs[0]['skipped']} |")
                 continue
             d = peer_dir(out, task, peer)
             series[peer.name] = [

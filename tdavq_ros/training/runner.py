@@ -97,6 +97,7 @@ def train(
     resume: str | os.PathLike[str] | None = None,
     background_save: bool = False,
     use_fast: bool = True,
+    on_fast: Callable[[Any], None] | None = None,
 ) -> tuple[TDLearner, list[TrialResult]]:
     """Train for ``trials`` trials (default: the config's), optionally continuing ``agent``.
 
@@ -110,6 +111,8 @@ def train(
 
     ``use_fast``: run maze and peg trials in the compiled kernel when it can take them
     (``tdavq_ros.fast``: numba installed, ``TDAVQ_FAST`` not 0); the numbers are the same.
+    ``on_fast`` is called with what ``fast.path`` returned (the fast path, whose ``steps``
+    counts the steps it ran, or why there is none) before the first trial.
     """
     trials = cfg.trials if trials is None else trials
     extra: dict[str, Any] = {}
@@ -141,6 +144,8 @@ def train(
     )
     fast_path = fast.path(world, cfg.make_task(), agent, cfg.max_steps) if use_fast else None
     fast_run = None if isinstance(fast_path, str) else fast_path
+    if on_fast is not None:
+        on_fast(fast_path if use_fast else "use_fast=False")
     bar = progress_bar(trials, label or f"seed {seed}") if progress else None
     recent: deque[bool] = deque(maxlen=100)
     observe, step = trainer.observe, world.step
