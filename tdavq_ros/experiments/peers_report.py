@@ -122,8 +122,8 @@ def write_report(
         f"runs ({sum(bool(r.get('resumed')) for r in results)} of {len(results)} read back "
         "from an earlier invocation with --resume). "
         f"Solved: success ≥ {SOLVED:.0%} over a seed's last 100 trials. Medians over seeds; "
-        "costs measured in the same run (µs, median). Every learner's exploration decays "
-        "linearly over 80 % of its trials."
+        "costs measured in the same process, after the run (µs, median). Every learner's "
+        "exploration decays linearly over 80 % of its trials."
         + (
             " Learner settings changed from the task files for every learner: "
             + ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
