@@ -482,13 +482,13 @@ def test_tile_traces_that_decay_fast_are_dropped_and_renormalised_alike(traces):
 def test_the_kernels_sum_of_a_features_weights_is_numpys(n):
     """w[f, u].sum() in NumPy (0.0 plus a pairwise sum) against the kernel's, on weights of
     mixed magnitudes where the order of summation shows."""
-    from tdavq_ros.fast import kernel
+    from tdavq_ros.fast import tile_kernel
 
     rng = np.random.default_rng(n)
     for _ in range(200):
         w = rng.standard_normal((300, 3)) * 10.0 ** rng.integers(-8, 9, (300, 3))
         f = rng.choice(300, n, replace=False).astype(np.int64)
-        assert kernel._pairwise(w, f, 1) == w[f, 1].sum()
+        assert tile_kernel._pairwise(w, f, 1) == w[f, 1].sum()
 
 
 def test_a_peg_state_tile_coding_refuses_raises_alike_on_both_paths():
