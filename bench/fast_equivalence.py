@@ -3,9 +3,11 @@ experiment of the reproduction (mazes and peg) at its full settings, on both pat
 trial by trial and in the final learner (Q, codewords, visits, traces, counters, both random
 streams).
 
-    .venv/bin/python bench/fast_equivalence.py [--seeds 0,1] [--only fig5,grid-maze]
+    .venv/bin/python bench/fast_equivalence.py [--seeds 0,1] [--only fig5,grid-maze] [--tiles]
 
-One line per (variant, seed): identical or where it first differs, and each path's wall time.
+``--tiles`` checks the tile-coding learners of the peers comparison and the ablation instead,
+each at its full budget (on the reference path a peg run is 10-15 min here). One line per
+(variant, seed): identical or where it first differs, and each path's wall time.
 Exit status 1 if any run differs. test/test_fast.py checks the same on short runs.
 """
 
@@ -18,6 +20,7 @@ import time
 import numpy as np
 
 from tdavq_ros import fast
+from tdavq_ros.experiments import peers_lineup as pl
 from tdavq_ros.experiments.paper import EXPERIMENTS
 from tdavq_ros.training.runner import train
 
@@ -47,32 +50,47 @@ def differences(a, b) -> str:
     return ""
 
 
+def runs(tiles: bool):
+    """(name, run configuration) of every run to check: the reproduction's variants, or the
+    tile-coding peers (each learner once, at its task's budget)."""
+    if not tiles:
+        for name, exp in EXPERIMENTS.items():
+            for v in exp.variants:
+                yield f"{name}/{v.name}", v.config(False)
+        return
+    for task in pl.TASKS:
+        seen = {}
+        for p in pl.peers_for(task) + pl.ablation_for(task):
+            if p.kind == "tiles" and p.name not in seen:
+                seen[p.name] = p
+                yield f"{task}/{p.name}", pl.peer_config(task, p, pl.budget(task))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--only", default="", help="comma-separated experiment names")
+    ap.add_argument("--tiles", action="store_true", help="the tile-coding peers instead")
     args = ap.parse_args()
     if not fast.available():
         print(f"no fast path: {fast.describe()}")
         return 1
     seeds = [int(s) for s in args.seeds.split(",")]
     bad = 0
-    for name, exp in EXPERIMENTS.items():
-        if args.only and name not in args.only.split(","):
+    for name, cfg in runs(args.tiles):
+        if args.only and name.split("/")[0] not in args.only.split(","):
             continue
-        for v in exp.variants:
-            cfg = v.config(False)
-            for seed in seeds:
-                ref, fst = one(cfg, seed, False), one(cfg, seed, True)
-                diff = differences(ref, fst)
-                bad += bool(diff)
-                steps = sum(r.steps for r in ref[0])
-                print(
-                    f"{name}/{v.name} seed {seed}: {len(ref[0])} trials, {steps} steps, "
-                    f"{'DIFFERS at ' + diff if diff else 'identical'}; reference "
-                    f"{ref[2]:.1f} s, fast {fst[2]:.1f} s ({ref[2] / fst[2]:.1f}x)",
-                    flush=True,
-                )
+        for seed in seeds:
+            ref, fst = one(cfg, seed, False), one(cfg, seed, True)
+            diff = differences(ref, fst)
+            bad += bool(diff)
+            steps = sum(r.steps for r in ref[0])
+            print(
+                f"{name} seed {seed}: {len(ref[0])} trials, {steps} steps, "
+                f"{'DIFFERS at ' + diff if diff else 'identical'}; reference "
+                f"{ref[2]:.1f} s, fast {fst[2]:.1f} s ({ref[2] / fst[2]:.1f}x)",
+                flush=True,
+            )
     return 1 if bad else 0
 
 

@@ -430,11 +430,6 @@ def _tile_peers():
 TILE_PEERS = _tile_peers()
 
 
-def _tile_config(task, peer, trials):
-    cfg = peers_lineup.task_config(task).replace(learner_kind="tiles", tiles=peer.tiles)
-    return cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize(("task", "name"), sorted(TILE_PEERS))
 def test_every_tile_coding_peer_runs_the_same_on_both_paths(task, name, seed):
@@ -443,7 +438,7 @@ def test_every_tile_coding_peer_runs_the_same_on_both_paths(task, name, seed):
     coded in the kernel from states that round); weights, traces, touched features and the
     random streams all equal, and the kernel took every step."""
     trials = 25 if task == "critical_maze" else 8
-    cfg = _tile_config(task, TILE_PEERS[(task, name)], trials)
+    cfg = peers_lineup.peer_config(task, TILE_PEERS[(task, name)], trials)
     ref, fst = both(cfg, seed, trials)
     assert_same_run(ref, fst)
     assert ref[1]["total_steps"] > 4000

@@ -42,6 +42,7 @@ from .peers_lineup import (
     budget,
     dqn_available,
     lineup_for,
+    peer_config,
     peer_dir,
     peers_for,  # noqa: F401 (re-exported)
     task_config,
@@ -84,12 +85,8 @@ def run_peer(
     """One (task, learner, seed) run of ``trials`` budget trials; its summary.json is written
     at the end (with ``resume``, a finished run with the same trial count is read back)."""
     peer = lineup_for(lineup, task, dqn_share)[pi]
-    cfg = task_config(task)
-    trials = peer.trials(trials)
-    cfg = cfg.replace(trials=trials)
-    cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
-    if overrides:
-        cfg = cfg.with_learner(**overrides)
+    cfg = peer_config(task, peer, trials, overrides)
+    trials = cfg.trials
     d = peer_dir(out, task, peer) / f"seed{seed}"
     if resume and (d / "summary.json").exists():
         old = json.loads((d / "summary.json").read_text())
@@ -118,8 +115,6 @@ def run_peer(
             decide_ns,
             overrides,
         )
-    if peer.kind != "tdavq":
-        cfg = cfg.replace(learner_kind=peer.kind, tiles=peer.tiles)
     t0 = time.perf_counter()
     agent = cfg.make_agent(seed)
     world = cfg.make_world()

@@ -39,6 +39,22 @@ def task_config(task: str) -> run_config.RunConfig:
     return run_config.load(TASKS[task].get("file", task))
 
 
+def peer_config(
+    task: str, peer: Peer, budget: int, overrides: dict[str, float] | None = None
+) -> run_config.RunConfig:
+    """The run configuration a peer learns with on a task: the task file, the peer's share of
+    the trial budget, epsilon decaying over 80 % of its trials, its learner settings (then
+    ``overrides``), and its learner kind (DQN keeps the task's: it brings its own learner)."""
+    trials = peer.trials(budget)
+    cfg = task_config(task).replace(trials=trials)
+    cfg = cfg.with_learner(epsilon_decay_trials=max(1, int(0.8 * trials)), **peer.learner)
+    if overrides:
+        cfg = cfg.with_learner(**overrides)
+    if peer.kind in ("grid", "tiles"):
+        cfg = cfg.replace(learner_kind=peer.kind, tiles=peer.tiles)
+    return cfg
+
+
 def peers_for(task: str, dqn_share: float = DQN_SHARE) -> list[Peer]:
     """The learners compared on a task (tile sizes in world units: 2 and 5 cells of the grid)."""
     if not 0.0 < dqn_share <= 1.0:
