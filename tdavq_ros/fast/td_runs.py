@@ -122,11 +122,17 @@ class _Kernel:
                 cb.m = m
                 cb._half2l = chalf2[:m].tolist()
                 cb._refresh_views()
-        rng.unpack(rs, a.rng)
+        return self._hand_back(iv, rs)
+
+    def _hand_back(self, iv: np.ndarray, rs: np.ndarray) -> str:
+        """What every learner's ``_store`` ends with: the random stream back in the learner,
+        the steps counted, and the trial's end ("goal", "limit" or "" while it runs)."""
+        k = _k
+        rng.unpack(rs, self.agent.rng)
         self.steps += int(iv[k.TRIAL_STEPS])
         end = {k.GOAL: "goal", k.LIMIT: "limit"}.get(int(iv[k.END]), "")
         if end == "goal":
-            a.in_trial = False
+            self.agent.in_trial = False
         return end
 
 
@@ -187,7 +193,22 @@ class FastMaze(_Kernel, _OnTables):
         return True
 
 
-class FastPeg(_Kernel):
+class _OnPeg:
+    """A peg trial stepped beside PyBullet: its end handed to the task and the trainer."""
+
+    def _end_peg(self, trainer: Any, end: str, o: tuple, ret: float, refused: bool,
+                 check: Any) -> None:  # fmt: skip
+        """The task's last observation ``o``, the return so far, then the trainer's end of the
+        trial, or (``refused``) the learner's own error for ``o``, raised by ``check``."""
+        trainer.task.reset({"pose": np.array(o[:2]), "wrench": np.array(o[2:])})
+        trainer.ret = ret
+        if refused:
+            check(np.array(o))  # raises the reference's error, naming the value
+            raise AssertionError(f"the kernel refused a state the learner takes: {o}")
+        trainer.finish_trial(end, ret)
+
+
+class FastPeg(_Kernel, _OnPeg):
     """Runs peg trials one compiled step at a time beside the world's PyBullet step
     (``world.fast_step``: the physics of ``world.step``, the observation as five floats)."""
 
@@ -224,10 +245,5 @@ class FastPeg(_Kernel):
             )
             u = int(iv[k.U_T])
         end = self._store(iv, fv, (q, visits, wslot, wrows, wq, wz, cc, chalf2), rs)
-        trainer.task.reset({"pose": np.array(o[:2]), "wrench": np.array(o[2:])})
-        trainer.ret = float(fv[k.RET])
-        if u == k.REFUSED:
-            self.agent._scaled(list(o))  # raises the reference's error, naming the value
-            raise AssertionError(f"the kernel refused a state the learner takes: {o}")
-        trainer.finish_trial(end, trainer.ret)
+        self._end_peg(trainer, end, o, float(fv[k.RET]), u == k.REFUSED, self.agent._scaled)
         return True

@@ -12,7 +12,7 @@ import tdavq_ros.fast.kernel as _k
 import tdavq_ros.fast.rng as rng
 import tdavq_ros.fast.tile_kernel as _tk
 
-from .td_runs import _Kernel, _OnTables, _tables_for
+from .td_runs import _Kernel, _OnPeg, _OnTables, _tables_for
 
 
 class _TileKernel(_Kernel):
@@ -52,12 +52,7 @@ class _TileKernel(_Kernel):
         self.inact[a._act] = 0
         a._zs = float(fv[k.ZS])
         a._f = f
-        rng.unpack(rs, a.rng)
-        self.steps += int(iv[k.TRIAL_STEPS])
-        end = {k.GOAL: "goal", k.LIMIT: "limit"}.get(int(iv[k.END]), "")
-        if end == "goal":
-            a.in_trial = False
-        return end
+        return self._hand_back(iv, rs)
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         a = self.agent
@@ -92,7 +87,7 @@ class TileMaze(_TileKernel, _OnTables):
         return True
 
 
-class TilePeg(_TileKernel):
+class TilePeg(_TileKernel, _OnPeg):
     """Peg trials of tile coding, one compiled step at a time beside the world's PyBullet step."""
 
     def __init__(self, world: Any, task: Any, agent: Any, max_steps: int) -> None:
@@ -117,10 +112,5 @@ class TilePeg(_TileKernel):
             o = world_step(u)
             u = peg_step(*o, *args)
         end = self._store(iv, fv, f.copy(), rs)
-        trainer.task.reset({"pose": np.array(o[:2]), "wrench": np.array(o[2:])})
-        trainer.ret = float(fv[k.RET])
-        if u == k.REFUSED:
-            self.agent._features(np.array(o))  # raises the reference's error, naming the value
-            raise AssertionError(f"the kernel refused a state the learner takes: {o}")
-        trainer.finish_trial(end, trainer.ret)
+        self._end_peg(trainer, end, o, float(fv[k.RET]), u == k.REFUSED, self.agent._features)
         return True
