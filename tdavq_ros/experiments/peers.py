@@ -37,6 +37,7 @@ from .peers_dqn import run_dqn
 from .peers_lineup import (
     COST,
     DQN_SHARE,
+    LEARN_TIMED,
     TASKS,
     Peer,
     budget,
@@ -49,20 +50,13 @@ from .peers_lineup import (
 )
 from .peers_report import verdict, write_report  # noqa: F401 (re-exported)
 
-#: Learning steps timed per run, on the reference path, on a copy of the trained learner.
-LEARN_TIMED = 2000
 
-
-def _timed_step(agent: Any, every: int, samples: list[int]) -> Callable[..., int]:
-    """Wrap agent.step so one call in ``every`` is timed (ns), without slowing the rest."""
+def _timed_step(agent: Any, samples: list[int]) -> Callable[..., int]:
+    """Wrap agent.step so each call is timed (ns) into ``samples``."""
     step = agent.step
     clock = time.perf_counter_ns
-    n = [0]
 
     def timed(g: float, x: Any, terminal: bool = False, bumped: bool = False) -> int:
-        n[0] += 1
-        if n[0] % every:
-            return step(g, x, terminal, bumped)
         t0 = clock()
         u = step(g, x, terminal, bumped)
         samples.append(clock() - t0)
@@ -208,7 +202,7 @@ def learning_cost(cfg: run_config.RunConfig, agent: Any, world: Any) -> list[int
     it was."""
     a = copy.deepcopy(agent)
     samples: list[int] = []
-    a.step = _timed_step(a, 1, samples)
+    a.step = _timed_step(a, samples)
     for _ in range(LEARN_TIMED):  # a trial takes at least one step
         if len(samples) >= LEARN_TIMED:
             break

@@ -17,6 +17,8 @@ TASKS = {
 DQN_SHARE = (
     0.1  # DQN's fraction of the trial budget: ~0.6 ms per transition (see peers_dqn.run_dqn)
 )
+#: Learning steps timed per run, on the reference path, on a copy of the trained learner.
+LEARN_TIMED = 2000
 # rough cost of a step (us) per learner kind: only to start the longest runs first
 COST = {"dqn": 650.0, "tiles": 90.0, "grid": 45.0, "tdavq": 5.0}
 

@@ -10,7 +10,7 @@ import numpy as np
 from tdavq_ros import plots
 from tdavq_ros.experiments.runs import SOLVED
 
-from .peers_lineup import DQN_SHARE, lineup_for, peer_dir, task_config
+from .peers_lineup import DQN_SHARE, LEARN_TIMED, lineup_for, peer_dir, task_config
 
 EARLY = 100  # "lucky" successes: those in a run's first EARLY trials, while epsilon is near 1
 TITLES = {
@@ -134,13 +134,13 @@ def write_report(
         "",
         "Decision: one greedy action on states of a rollout. Learning step: the learner's "
         "Python step (choose the next action and update) on the reference path, each step of "
-        "about 2000 timed on further trials of a copy of the trained learner (rows run before "
-        "2026-12-18: every 25th step of the run itself); for DQN one vector step of 4 worlds "
-        "per transition, whose gradient step (one per 4 transitions) mostly falls outside the "
-        "median. All-in: the run's wall time per transition, world, task and every update "
-        "included, on the path the run took (compiled: the numba kernel of `tdavq_ros.fast`, "
-        "the same numbers; reference: Python) — the amortised cost; wall: the learning run "
-        "alone (before 2026-12-18 it included the decision rollouts). "
+        f"about {LEARN_TIMED} timed on further trials of a copy of the trained learner (rows "
+        "run before 2026-12-18: every 25th step of the run itself); for DQN one vector step "
+        "of 4 worlds per transition, whose gradient step (one per 4 transitions) mostly falls "
+        "outside the median. All-in: the run's wall time per transition, world, task and "
+        "every update included, on the path the run took (compiled: the numba kernel of "
+        "`tdavq_ros.fast`, the same numbers; reference: Python) — the amortised cost; wall: "
+        "the learning run alone (before 2026-12-18 it included the decision rollouts). "
         f"Lucky: successes in a run's first {EARLY} trials (ε still near 1), median over seeds.",
         "",
     ]
