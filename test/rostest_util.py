@@ -96,6 +96,13 @@ def spin_until(ex: SingleThreadedExecutor, cond: Callable[[], bool], timeout: fl
     return cond()
 
 
+def matched(node: Any, ex: SingleThreadedExecutor, topic: str, timeout: float = 30) -> bool:
+    """Spin until ``node`` sees a publisher of ``topic``. For a volatile topic the test reads
+    from its first message (the planner's ``~/trial``): start the robot only after this, or a
+    first trial of a few steps can be published before the subscription has matched."""
+    return spin_until(ex, lambda: node.count_publishers(topic) >= 1, timeout)
+
+
 def spin_for(ex: SingleThreadedExecutor, seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:

@@ -20,7 +20,16 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
-from rostest_util import BIN, new_domain, probe_node, ros_env, spin_for, spin_until, start
+from rostest_util import (
+    BIN,
+    matched,
+    new_domain,
+    probe_node,
+    ros_env,
+    spin_for,
+    spin_until,
+    start,
+)
 from standin import StandInDriver, box_task
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -321,9 +330,10 @@ def test_continue_refused_when_nobody_waits_and_reset_mode_none_runs_reset_free(
     pl = planner(tmp_path, dom, task, "reset_mode:=none")
     try:
         with probe_node(dom, "driver") as (node, ex):
-            drv = StandInDriver(node, reset=False)
             trials, diags = [], []
             listen(node, trials, diags)
+            assert matched(node, ex, "/tdavq_planner/trial"), pl.output()  # it reads trial 1
+            drv = StandInDriver(node, reset=False)
             assert spin_until(ex, lambda: len(trials) >= 4, 30), pl.output()
             cont = node.create_client(Trigger, "/tdavq_planner/continue")
             assert cont.wait_for_service(10)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import rostest_util
 from diagnostic_msgs.msg import DiagnosticArray
-from rostest_util import new_domain, probe_node, spin_for, spin_until, start
+from rostest_util import matched, new_domain, probe_node, spin_for, spin_until, start
 from standin import StandInDriver, box_task
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -62,10 +62,7 @@ def test_stand_in_driver_rate_merge_and_trials(tmp_path, box_file):
                 lambda m: trials.append(list(m.data)),
                 ros_io.LOCKSTEP_QOS,
             )
-            # ~/trial is volatile and trial 1 can end within a few steps of the first pose:
-            # the driver starts only once this subscription has found the planner's publisher
-            found = lambda: node.count_publishers("/tdavq_planner/trial") >= 1  # noqa: E731
-            assert spin_until(ex, found, 30), planner.output()
+            assert matched(node, ex, "/tdavq_planner/trial"), planner.output()
             drv = StandInDriver(node)
             assert spin_until(ex, lambda: len(drv.cmds) > 300, 30), planner.output()
             stamps = np.array([c[0] for c in drv.cmds[-250:]])
