@@ -9,7 +9,9 @@ coding, 5 and 2 grid cells per tile) with the median over repeats, the two paths
 within each repeat; then the fast path's speed-up. The kernel is compiled (or loaded from
 numba's cache) by a warm-up run first, outside the timing. For the peg, PyBullet's bare step is
 timed too (``stepSimulation`` alone, inside the same kind of run: random actions from the peg's
-starts), and the fast path's step is given as a multiple of it. To compare two versions of the
+starts), and the fast path's step is given as a multiple of it; the line before says whether its
+world step went through PyBullet's C API (``tdavq_ros.fast.bullet``) or its Python calls
+(``TDAVQ_BULLET_CAPI=0`` compares the two). To compare two versions of the
 code, run it from each checkout in turn (PYTHONPATH=<checkout>) on the same machine state.
 """
 
@@ -86,6 +88,9 @@ def main() -> None:
             t = time.perf_counter()  # compile or load the kernel, explore the world's tables
             train(cfg, seed=0, trials=1, use_fast=True, world=worlds[True])
             print(f"{name:10s} fast path set-up (kernel, tables) {time.perf_counter() - t:.2f} s")
+            if hasattr(taken, "route"):  # the peg: its step through the C API, or why not
+                how = taken.route if isinstance(taken.route, str) else "PyBullet's C API"
+                print(f"{name:10s} the world's step on the fast path: {how}")
         train(cfg, seed=0, trials=1, use_fast=False, world=worlds[False])  # warm the ray memo
         times: dict[bool, list[float]] = {p: [] for p in paths}
         bare: list[float] = []

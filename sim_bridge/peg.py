@@ -6,6 +6,7 @@ insertion depth.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -13,7 +14,7 @@ import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
-from . import raster
+from . import bullet_capi, raster
 from .base import BulletWorld, with_overrides
 from .params import WorldParams, rects
 
@@ -294,6 +295,41 @@ class PegInHoleWorld(BulletWorld):
         self.push(*self._moves[action])
         self.steps += 1
         return self._si()
+
+    def fast_physics(self) -> dict[str, Any]:
+        """What the fast path needs to run ``fast_step`` compiled, through PyBullet's C API
+        (``tdavq_ros.fast.bullet``): the client handle and the C functions' addresses
+        (``bullet_capi``), the constants ``push`` and ``_read`` use, a probe to check the route
+        against (the peg's position and contact count, asked through pybullet now) and
+        ``current()``, the client's handle at the time of asking (0 once disconnected).
+        ``{"why": reason}`` instead when the route cannot be used."""
+        own = {n: getattr(type(self), n) is getattr(PegInHoleWorld, n) for n in ("push", "_read")}
+        if not all(own.values()) or {"push", "_read"} & vars(self).keys():
+            return {"why": f"{type(self).__name__} changes push or _read"}
+        handles = bullet_capi.handles(self._cid)
+        if handles is None:
+            return {"why": bullet_capi.why_not(self._cid)}
+        cid = self._cid
+        pos, _ = pb.getBasePositionAndOrientation(self.peg, physicsClientId=cid)
+        contacts = len(pb.getContactPoints(bodyA=self.peg, physicsClientId=cid))
+        return {
+            "handles": handles,
+            "limits": self._limits,
+            "inv_dt": self._inv_dt,
+            "peg_l": self.peg_l,
+            "hole": self.hole,
+            "unit": self.unit,
+            "peg": self.peg,
+            "moves": self._moves,
+            "probe": (pos[0], pos[1], contacts),
+            "current": functools.partial(bullet_capi.current, cid),
+        }
+
+    def fast_adopt(self, tx: float, ty: float, wrench: tuple[float, float, float],
+                   contact: bool, depth: float, steps: int) -> None:  # fmt: skip
+        """Take the state the compiled ``fast_step`` loop left (what ``_read`` would have)."""
+        self._tx, self._ty, self._wrench = tx, ty, wrench
+        self._contact, self._depth, self.steps = contact, depth, steps
 
     def push(self, dx: float, dy: float) -> bool:
         """One physics step towards the tip + (dx, dy) units (the workspace limits clamp it):

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+import tdavq_ros.fast.bullet as _b
 import tdavq_ros.fast.kernel as _k
 import tdavq_ros.fast.rng as rng
 from tdavq_ros.core.tdavq import TDAVQ
@@ -217,6 +218,7 @@ class FastPeg(_Kernel, _OnPeg):
         self.world = world
         self.tf = np.array([*task.peg_rule(), agent._limit, *agent._inv_list])
         self.xb = np.zeros(agent.config.dim)
+        self.route = _b.Route.of(world)  # or why not: then pybullet's Python calls
         if self.avq:
             self.axes = np.zeros((1, 4))
         else:  # UniformGrid._axes: (low, cell, last index, stride) per dimension
@@ -231,19 +233,27 @@ class FastPeg(_Kernel, _OnPeg):
         fv[k.PREV_X], fv[k.PREV_Y] = float(obs["pose"][0]), float(obs["pose"][1])
         q, visits, wslot, wrows, wq, wz, cc, chalf2 = arrays
         args = (iv, fv, self.ci, self.cf, self.tf, self.xb, self.axes)
-        peg_step, world_step = k.peg_step, self.world.fast_step
+        peg_step, world_step, route = k.peg_step, self.world.fast_step, self.route
         u = int(iv[k.U_T])
+        if not isinstance(route, str):
+            route.begin()
         while True:
-            o = world_step(u)
-            u = peg_step(*o, *args, q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)
-            if u >= 0:
-                continue
+            if isinstance(route, str):  # the world's step through pybullet's Python calls
+                o = world_step(u)
+                u = peg_step(*o, *args, q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)
+                if u >= 0:
+                    continue
+            else:
+                u = _b.peg_trial(*route.args, u, *args, q, visits, wslot, wrows, wq, wz, cc,
+                                 chalf2, rs)  # fmt: skip
             if u != k.NEED_ROOM:
                 break
             q, visits, wslot, wrows, wq, wz, cc, chalf2 = k.grow(
                 iv, self.ci, self.cf, q, visits, wslot, wrows, wq, wz, cc, chalf2
             )
             u = int(iv[k.U_T])
+        if not isinstance(route, str):
+            o = route.end(u)
         end = self._store(iv, fv, (q, visits, wslot, wrows, wq, wz, cc, chalf2), rs)
         self._end_peg(trainer, end, o, float(fv[k.RET]), u == k.REFUSED, self.agent._scaled)
         return True

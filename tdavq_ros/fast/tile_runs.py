@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+import tdavq_ros.fast.bullet as _b
 import tdavq_ros.fast.kernel as _k
 import tdavq_ros.fast.rng as rng
 import tdavq_ros.fast.tile_kernel as _tk
@@ -98,6 +99,7 @@ class TilePeg(_TileKernel, _OnPeg):
         self.coder = (agent._inv, c.low, c.tile, c._offsets, c._hi, c._strides, c._base)
         self.xb = np.zeros(agent.config.dim)
         self.f2 = np.zeros(c.n_tilings, dtype=np.int64)
+        self.route = _b.Route.of(world)  # or why not: then pybullet's Python calls
 
     def run_trial(self, trainer: Any, info: dict[str, Any], obs: Any) -> bool:
         """As ``FastPeg.run_trial``: raises the learner's ValueError for a refused state."""
@@ -106,11 +108,16 @@ class TilePeg(_TileKernel, _OnPeg):
         fv[k.PREV_X], fv[k.PREV_Y] = float(obs["pose"][0]), float(obs["pose"][1])
         args = (iv, fv, self.ci, self.cf, self.tf, self.xb, *self.coder, *self._arrays(), f,
                 self.f2, self.qbuf, rs)  # fmt: skip
-        peg_step, world_step = _tk.tile_peg_step, self.world.fast_step
+        peg_step, world_step, route = _tk.tile_peg_step, self.world.fast_step, self.route
         u = int(iv[k.U_T])
-        while u >= 0:
-            o = world_step(u)
-            u = peg_step(*o, *args)
+        if isinstance(route, str):  # the world's step through pybullet's Python calls
+            while u >= 0:
+                o = world_step(u)
+                u = peg_step(*o, *args)
+        else:
+            route.begin()
+            u = _b.tile_peg_trial(*route.args, u, *args)
+            o = route.end(u)
         end = self._store(iv, fv, f.copy(), rs)
         self._end_peg(trainer, end, o, float(fv[k.RET]), u == k.REFUSED, self.agent._features)
         return True

@@ -1,0 +1,144 @@
+"""The peg's compiled step through PyBullet's C API (tdavq_ros.fast.bullet, sim_bridge.bullet_capi)
+moves the world as pybullet's Python calls do, bit for bit, and refuses, by name, every case it
+cannot vouch for.
+
+The expected values come from the world's own ``push`` (pybullet's Python functions, which share
+no code with the compiled step beyond the physics engine both drive).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from sim_bridge import bullet_capi
+from tdavq_ros.training import run_config
+
+pytest.importorskip("numba", reason="the [fast] extra is not installed")
+from tdavq_ros import fast
+from tdavq_ros.fast import bullet
+
+
+@pytest.fixture
+def worlds():
+    cfg = run_config.load("peg_in_hole")
+    a, b = cfg.make_world(), cfg.make_world()
+    yield a, b
+    a.close()
+    b.close()
+
+
+def state(w):
+    return (w._tx, w._ty, *w._wrench, w._contact, w._depth, w.steps)
+
+
+def test_the_c_route_steps_the_peg_as_pybullets_python_calls_bit_for_bit(worlds):
+    ref, c = worlds
+    route = bullet.Route.of(c)
+    assert isinstance(route, bullet.Route), route
+    rng = np.random.default_rng(7)
+    hl, hr = ref.hole
+    touched = several = inserted = 0
+    for trial in range(40):
+        # starts above the hole's mouth half the time, so that the peg meets the chamfers,
+        # the walls and the bottom, with one or several contact points
+        start = (float(rng.uniform(hl - 1.0, hr + 1.0)), float(rng.uniform(0.5, 3.0)))
+        opts = {"start": start} if trial % 2 else None
+        ref.reset(seed=trial, options=opts)
+        c.reset(seed=trial, options=opts)
+        ws = route.begin()
+        for _ in range(150):
+            u = int(rng.choice(8, p=[0.1, 0.1, 0.05, 0.1, 0.1, 0.1, 0.35, 0.1]))
+            ref.push(*ref._moves[u])
+            ref.steps += 1
+            code = bullet.push(route.wp, ws, route.vel, route.info, *route.moves[u])
+            assert code == 0
+            route.end(code)
+            assert state(c) == state(ref)
+            n = len(pb.getContactPoints(bodyA=ref.peg, physicsClientId=ref._cid))
+            touched += ref._contact
+            several += n > 1
+            inserted += ref._depth > 0
+    # the comparison covered the contact loop's every branch and the depth rule
+    assert touched > 1000 and several > 300 and inserted > 300, (touched, several, inserted)
+
+
+def test_the_fast_path_takes_the_c_route_and_can_be_told_not_to(worlds, monkeypatch):
+    w, _ = worlds
+    cfg = run_config.load("peg_in_hole")
+    for c in (cfg, cfg.replace(learner_kind="tiles")):
+        assert isinstance(fast.path(w, c.make_task(), c.make_agent(0), 10).route, bullet.Route)
+    monkeypatch.setenv("TDAVQ_BULLET_CAPI", "0")
+    assert fast.path(w, cfg.make_task(), cfg.make_agent(0), 10).route == "TDAVQ_BULLET_CAPI=0"
+
+
+def test_the_route_refuses_what_it_cannot_vouch_for(worlds):
+    w, other = worlds
+
+    class Lagging(type(w)):
+        def push(self, dx, dy):
+            return super().push(dx / 2, dy / 2)
+
+    lag = Lagging.__new__(Lagging)
+    assert "Lagging changes push or _read" in bullet.Route.of(lag)
+    w.push = w.push
+    assert "changes push or _read" in bullet.Route.of(w)
+    del w.push
+    spec = w.fast_physics()
+    wrong = {**spec, "probe": (spec["probe"][0] + 1e-12, *spec["probe"][1:])}
+    w.fast_physics = lambda: wrong
+    assert "differ from pybullet's" in bullet.Route.of(w)
+    del w.fast_physics
+    assert "no fast_physics" in bullet.Route.of(object())
+    assert "no connected client at id 1023" in bullet_capi.why_not(1023)
+    assert bullet_capi.handles(1023) is None
+    assert bullet_capi.current(1023) == 0
+
+
+def test_a_closed_client_is_never_called(worlds):
+    w, _ = worlds
+    route = bullet.Route.of(w)
+    assert bullet_capi.current(w._cid) == route.wp[bullet.HANDLE]
+    cid = w._cid
+    pb.disconnect(physicsClientId=cid)
+    w._cid = -1
+    assert bullet_capi.current(cid) == 0
+    with pytest.raises(RuntimeError, match="Not connected to physics server"):
+        route.begin()
+
+
+def test_a_failed_command_stops_the_loop_and_names_the_status(worlds):
+    w, _ = worlds
+    route = bullet.Route.of(w)
+    w.reset(seed=0)
+    ws = route.begin()
+    ws[bullet.PEG] = 999.0  # no such body: the state query fails as pybullet's would
+    with pytest.raises(pb.error, match="GetBasePositionAndOrientation failed"):
+        pb.getBasePositionAndOrientation(999, physicsClientId=w._cid)
+    code = bullet.push(route.wp, ws, route.vel, route.info, 0.0, -0.5)
+    # CMD_ACTUAL_STATE_UPDATE_FAILED: the enum's entry after ..._COMPLETED (21)
+    assert code == -(100 + 22)
+    with pytest.raises(RuntimeError, match="answered status 22"):
+        route.end(bullet.PHYSICS + code)
+
+
+def test_the_symbol_reader_names_what_it_cannot_read(tmp_path):
+    junk = tmp_path / "junk.so"
+    junk.write_bytes(b"not an ELF file at all" * 10)
+    with pytest.raises(OSError, match="not a 64-bit little-endian ELF"):
+        bullet_capi._symbols(str(junk), {"x"})
+    with pytest.raises(OSError, match=r"lacks \['no_such_symbol'\]"):
+        bullet_capi._symbols(pb.__file__, {"no_such_symbol", bullet_capi.TABLE})
+    stripped = tmp_path / "stripped"
+    shutil.copy("/bin/true", stripped)  # Debian's binaries carry no .symtab
+    with pytest.raises(OSError, match="no symbol table"):
+        bullet_capi._symbols(str(stripped), {"main"})
+    # the table's offset read from the file agrees with the exported functions' addresses
+    table, addrs = bullet_capi._library()
+    lib = ctypes.CDLL(pb.__file__)
+    assert addrs[0] == ctypes.cast(lib.b3CanSubmitCommand, ctypes.c_void_p).value
+    assert table % 8 == 0 and table - addrs[0] > 0
