@@ -142,3 +142,42 @@ def test_the_symbol_reader_names_what_it_cannot_read(tmp_path):
     lib = ctypes.CDLL(pb.__file__)
     assert addrs[0] == ctypes.cast(lib.b3CanSubmitCommand, ctypes.c_void_p).value
     assert table % 8 == 0 and table - addrs[0] > 0
+
+
+def test_a_cache_older_than_the_code_it_calls_is_dropped(tmp_path):
+    """numba keys a cached function on its own file: the caller's cache must go when a file
+    it calls into is newer, and only then."""
+    import os
+
+    from tdavq_ros.fast.cache import DEPENDS, drop_stale
+
+    for name in ("a", "b", "c"):
+        (tmp_path / f"{name}.py").write_text("")
+    (tmp_path / "__pycache__").mkdir()
+    index = {m: tmp_path / "__pycache__" / f"{m}.f-1.py311.nbi" for m in ("b", "c")}
+    for f in index.values():
+        f.write_text("")
+    os.utime(tmp_path / "a.py", (2000, 2000))
+    os.utime(index["b"], (1000, 1000))  # older than a.py, which b calls into: stale
+    os.utime(index["c"], (3000, 3000))  # newer than a.py: kept
+    depends = {"b": ("a",), "c": ("a",)}
+    assert drop_stale(tmp_path, depends) == [index["b"].name]
+    assert not index["b"].exists() and index["c"].exists()
+    assert drop_stale(tmp_path / "nowhere", depends) == []
+    # the real table names, for every compiled module, each compiled module it imports
+    # (read from the sources), and theirs in turn
+    import re
+    from pathlib import Path
+
+    folder = Path(fast.__file__).parent
+    src = {f.stem: f.read_text() for f in folder.glob("*.py")}
+    compiled = {m for m, text in src.items() if "@njit" in text}
+    pattern = r"(?:from \.(\w+) import|import tdavq_ros\.fast\.(\w+) as)"
+    direct = {m: {a or b for a, b in re.findall(pattern, src[m])} & compiled for m in compiled}
+
+    def closure(m, seen=()):
+        return set().union(*({d} | closure(d, (*seen, m)) for d in direct[m] if d not in seen))
+
+    for m in compiled:
+        assert closure(m) <= set(DEPENDS.get(m, ())), (m, closure(m))
+    assert closure("bullet") == {"kernel", "tile_kernel", "rng"}

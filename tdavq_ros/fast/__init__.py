@@ -15,9 +15,13 @@ A trial on the fast path: the world's ``reset`` (its random start, as ever) and 
 
 - maze: every step until the trial ends runs in one call, ``kernel.run_trial`` (tile coding:
   ``kernel.tile_trial``), over tables of the world and the task (``tables.py``);
-- peg: each step is the world's PyBullet step (``fast_step``, five floats back) and one call
-  of ``kernel.peg_step`` (``kernel.tile_peg_step``), which does the task's and the learner's
-  work;
+- peg: every step until the trial ends runs in one call too, ``bullet.peg_trial``
+  (``bullet.tile_peg_trial``): the world's step through PyBullet's C API (``bullet.push``:
+  ``PegInHoleWorld.push`` and ``_read`` line for line, the same C calls pybullet's Python
+  functions make), then ``kernel.peg_step`` (``tile_kernel.tile_peg_step``), which does the
+  task's and the learner's work. Where that route cannot be vouched for (``bullet.Route.of``
+  says why, e.g. ``TDAVQ_BULLET_CAPI=0``), each step is the world's ``fast_step`` through
+  pybullet's Python calls and one call of ``peg_step``;
 
 on the learner's own arrays, drawing from the learner's own random stream (``rng.py``); then
 the trainer ends the trial in Python (merge, log, save). The result is the reference path's,
@@ -29,6 +33,7 @@ and ``bench/fast_equivalence.py`` full ones).
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,6 +41,10 @@ import numpy as np
 from tdavq_ros.core.grid import GridLearner
 from tdavq_ros.core.tdavq import TDAVQ
 from tdavq_ros.core.tiles import TileSarsa
+
+from .cache import drop_stale
+
+drop_stale(Path(__file__).parent)  # before numba loads anything from its cache
 
 try:  # the [fast] extra
     from . import kernel as _k

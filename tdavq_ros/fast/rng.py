@@ -19,9 +19,9 @@ own Generator support:
 
 ``test_fast.py`` checks every one against NumPy's own draws and end states.
 
-numba's on-disk cache keys a function by its own file: the kernel's cached functions keep the
-code of this file they were compiled with. After editing it, delete
-``tdavq_ros/fast/__pycache__/kernel.*.nb[ic]`` (or touch ``kernel.py``).
+numba's on-disk cache keys a function by its own file: the kernel's cached functions would
+keep the code of this file they were compiled with; ``cache.py`` drops the caches of the
+modules that call into it when it is newer.
 """
 
 from __future__ import annotations

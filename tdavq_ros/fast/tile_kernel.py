@@ -6,9 +6,8 @@ boundary as in ``kernel.py`` (its ``iv``/``fv``/``ci``/``cf`` indices), plus the
 traces, the touched flags and the traced features, all updated in place: a tile step never
 grows anything.
 
-numba's on-disk cache keys these functions on this file alone: after editing the helpers they
-call in ``kernel.py`` (or ``rng.py``), delete ``__pycache__/tile_kernel.*.nb[ic]`` (as
-``rng.py`` says for the kernel).
+numba's on-disk cache keys these functions on this file alone; ``cache.py`` drops their cache
+when ``kernel.py`` or ``rng.py`` is newer.
 """
 
 from __future__ import annotations
