@@ -756,10 +756,17 @@ def test_an_online_session_keeps_a_bounded_window_of_trial_results(tmp_path):
 
 
 def test_a_lock_step_planner_activated_beside_a_silent_sim_finds_it_silent(tmp_path):
-    """Activation forgets every earlier message and answer: with no period heard since, the
-    watchdog finds every needed input silent at once; the first period's observation ends it."""
+    """Activation forgets every earlier message and answer and counts silence from itself: a
+    watchdog that runs before the sim's held period arrives again finds no silence (its stop,
+    stamped with that period, would answer it: one period would pass with the robot standing);
+    with no period heard for input_timeout after it, every needed input is silent; the first
+    period's observation ends it. Real time finds the inputs silent at once."""
     r = Rig(tmp_path, lockstep=True)
+    r.pose()  # heard while inactive: forgotten at activation
+    r.session.deactivate()
     r.session.activate()
+    assert not r.session.check_silence() and r.session.silent == []
+    r.wall.t += 0.6  # input_timeout (0.5 s) after activation, nothing heard
     assert r.session.check_silence()
     assert r.session.silent == list(r.session.task.needs)
     assert r.pose() is not None  # the first period: heard and answered
@@ -768,6 +775,10 @@ def test_a_lock_step_planner_activated_beside_a_silent_sim_finds_it_silent(tmp_p
     assert not r.session.check_silence()
     r.wall.t += 0.2
     assert r.session.check_silence()
+    (tmp_path / "rt").mkdir()
+    rt = Rig(tmp_path / "rt")
+    rt.session.activate()
+    assert rt.session.check_silence() and rt.session.silent == list(rt.session.task.needs)
 
 
 def test_a_reset_answer_publishes_only_the_period_that_waited_for_it(tmp_path):

@@ -78,21 +78,27 @@ def test_moves_in_free_space_are_not_read_as_bumps_and_walls_are(runs, row):
 
 def test_a_noisy_lock_step_run_does_not_depend_on_wall_clock_time(tmp_path):
     """Two runs of the noisy base side by side, one activated 2 s later (its sim publishes its
-    first period again meanwhile) and writing no checkpoint between trials (its trials never
-    wait for the disk): the same trial log, row for row. Lock-step leaves nothing to the
-    machine's load."""
+    first period again meanwhile), writing no checkpoint between trials (its trials never wait
+    for the disk) and with its sim publishing the held first period again only every 0.8 s
+    (so the planner's 0.5 s watchdog runs before the first period is heard after activation,
+    whose stop once answered that period): the same trial log, row for row. Lock-step leaves
+    nothing to the machine's load."""
     task = tmp_path / "room.yaml"
     task.write_text(ROOM)
     sim_row, _ = ROWS["noise 1%"]
 
-    def one(variant: tuple[str, dict, float]) -> list[str]:
-        name, pl_row, settle = variant
+    def one(variant: tuple[str, dict, dict, float]) -> list[str]:
+        name, sim_extra, pl_row, settle = variant
         out = tmp_path / name
         out.mkdir()
-        run_row(str(task), 40, 0, sim_row, pl_row, 10.0, out, new_domain(), settle)
+        run_row(str(task), 40, 0, {**sim_row, **sim_extra}, pl_row, 10.0, out, new_domain(),
+                settle)  # fmt: skip
         return (out / "ck.trials.csv").read_text().splitlines()
 
-    variants = [("now", {"save_every": 1}, 1.2), ("later", {"save_every": 0}, 3.2)]
+    variants = [
+        ("now", {}, {"save_every": 1}, 1.2),
+        ("later", {"idle_republish": 0.8}, {"save_every": 0}, 3.2),
+    ]
     with ThreadPoolExecutor(2) as pool:
         a, b = pool.map(one, variants)
     assert len(a) == len(b) == 41

@@ -143,8 +143,9 @@ class OnlineSession:
     def check_silence(self) -> bool:
         """True (the robot to be stopped, the running trial aborted) while an input is
         silent; lock-step calls it from a wall-clock watchdog. Lock-step counts silence from
-        the later of the input's last message and the planner's last answer, and never while
-        a period waits for the reset (the sim waits for the planner then, not the reverse)."""
+        the latest of the input's last message, the planner's last answer and its activation,
+        and never while a period waits for the reset (the sim waits for the planner then, not
+        the reverse)."""
         wall = self.wall()
         if self.lockstep and self.pending is not None:
             return False
@@ -232,7 +233,11 @@ class OnlineSession:
     def activate(self) -> None:
         self.active = True
         self.heard.clear()  # inputs must be heard anew before anything moves
-        self.answered = -1e9
+        # lock-step counts silence from activation too: the sim holds its clock and publishes
+        # the held period again within idle_republish, so a silence found at once was none,
+        # and the watchdog's stop, stamped with the held period, would answer it: one period
+        # would pass with the robot standing, drawing odometry noise the run then depends on
+        self.answered = self.wall() if self.lockstep else -1e9
         self.trials.activate()
 
     def deactivate(self) -> bool:
