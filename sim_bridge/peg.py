@@ -303,9 +303,10 @@ class PegInHoleWorld(BulletWorld):
         against (the peg's position and contact count, asked through pybullet now) and
         ``current()``, the client's handle at the time of asking (0 once disconnected).
         ``{"why": reason}`` instead when the route cannot be used."""
-        own = {n: getattr(type(self), n) is getattr(PegInHoleWorld, n) for n in ("push", "_read")}
-        if not all(own.values()) or {"push", "_read"} & vars(self).keys():
-            return {"why": f"{type(self).__name__} changes push or _read"}
+        names = ("fast_step", "push", "_read", "_si")  # what the compiled step stands in for
+        own = all(getattr(type(self), n) is getattr(PegInHoleWorld, n) for n in names)
+        if not own or set(names) & vars(self).keys():
+            return {"why": f"{type(self).__name__} changes fast_step, push, _read or _si"}
         handles = bullet_capi.handles(self._cid)
         if handles is None:
             return {"why": bullet_capi.why_not(self._cid)}

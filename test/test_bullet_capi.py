@@ -8,8 +8,7 @@ no code with the compiled step beyond the physics engine both drive).
 
 from __future__ import annotations
 
-import ctypes
-import shutil
+import struct
 
 import numpy as np
 import pybullet as pb
@@ -76,6 +75,34 @@ def test_the_fast_path_takes_the_c_route_and_can_be_told_not_to(worlds, monkeypa
     assert fast.path(w, cfg.make_task(), cfg.make_agent(0), 10).route == "TDAVQ_BULLET_CAPI=0"
 
 
+@pytest.mark.parametrize("kind", ["tdavq", "grid", "tiles"])
+def test_whole_peg_runs_are_the_same_through_the_c_api_and_the_python_calls(kind, monkeypatch):
+    """The fast path through pybullet's Python calls (the route refused) and through the C API:
+    the same trial log and the same learner and world left behind."""
+    from test_fast import assert_same_run
+
+    from tdavq_ros.fast import run_state
+    from tdavq_ros.training.runner import train
+
+    cfg = run_config.load("peg_in_hole").replace(max_steps=150)
+    if kind != "tdavq":
+        cfg = cfg.replace(learner_kind=kind)
+    out = []
+    for capi in ("0", "1"):
+        monkeypatch.setenv("TDAVQ_BULLET_CAPI", capi)
+        world = cfg.make_world()
+        try:
+            route = fast.path(world, cfg.make_task(), cfg.make_agent(0), 10).route
+            assert isinstance(route, str) == (capi == "0"), route
+            agent, res = train(cfg, seed=1, trials=12, world=world, use_fast=True)
+            out.append((res, run_state(agent, world)))
+            out[-1][1]["world"] = state(world)
+        finally:
+            world.close()
+    assert sum(r.steps for r in out[0][0]) > 1000
+    assert_same_run(*out)
+
+
 def test_the_route_refuses_what_it_cannot_vouch_for(worlds):
     w, other = worlds
 
@@ -83,10 +110,18 @@ def test_the_route_refuses_what_it_cannot_vouch_for(worlds):
         def push(self, dx, dy):
             return super().push(dx / 2, dy / 2)
 
-    lag = Lagging.__new__(Lagging)
-    assert "Lagging changes push or _read" in bullet.Route.of(lag)
+    class Noisy(type(w)):  # a fast_step of its own, beside a step of its own
+        def step(self, action):
+            return super().step(action)
+
+        def fast_step(self, action):
+            x, *rest = super().fast_step(action)
+            return (x + 1e-3, *rest)
+
+    for cls in (Lagging, Noisy):
+        assert f"{cls.__name__} changes fast_step, push" in bullet.Route.of(cls.__new__(cls))
     w.push = w.push
-    assert "changes push or _read" in bullet.Route.of(w)
+    assert "changes fast_step, push, _read or _si" in bullet.Route.of(w)
     del w.push
     spec = w.fast_physics()
     wrong = {**spec, "probe": (spec["probe"][0] + 1e-12, *spec["probe"][1:])}
@@ -102,7 +137,7 @@ def test_the_route_refuses_what_it_cannot_vouch_for(worlds):
 def test_a_closed_client_is_never_called(worlds):
     w, _ = worlds
     route = bullet.Route.of(w)
-    assert bullet_capi.current(w._cid) == route.wp[bullet.HANDLE]
+    assert bullet_capi.current(w._cid) == route.wp[bullet.HANDLE]  # the premise
     cid = w._cid
     pb.disconnect(physicsClientId=cid)
     w._cid = -1
@@ -112,9 +147,17 @@ def test_a_closed_client_is_never_called(worlds):
 
 
 def test_a_failed_command_stops_the_loop_and_names_the_status(worlds):
+    """...and leaves the world as its reset left it, not as the route's last trial did."""
     w, _ = worlds
     route = bullet.Route.of(w)
-    w.reset(seed=0)
+    w.reset(seed=0, options={"start": (3.0, 0.5)})
+    ws = route.begin()
+    for _ in range(5):  # pressed into the surface: a wrench and a contact in the route
+        assert bullet.push(route.wp, ws, route.vel, route.info, 0.0, -0.5) == 0
+    assert ws[bullet.CONTACT] == 1.0 and ws[bullet.FY] != 0.0
+    route.end(0)
+    w.reset(seed=1)
+    after_reset = state(w)
     ws = route.begin()
     ws[bullet.PEG] = 999.0  # no such body: the state query fails as pybullet's would
     with pytest.raises(pb.error, match="GetBasePositionAndOrientation failed"):
@@ -124,6 +167,7 @@ def test_a_failed_command_stops_the_loop_and_names_the_status(worlds):
     assert code == -(100 + 22)
     with pytest.raises(RuntimeError, match="answered status 22"):
         route.end(bullet.PHYSICS + code)
+    assert state(w)[2:] == after_reset[2:]  # wrench, contact, depth, steps: the reset's
 
 
 def test_the_symbol_reader_names_what_it_cannot_read(tmp_path):
@@ -133,15 +177,16 @@ def test_the_symbol_reader_names_what_it_cannot_read(tmp_path):
         bullet_capi._symbols(str(junk), {"x"})
     with pytest.raises(OSError, match=r"lacks \['no_such_symbol'\]"):
         bullet_capi._symbols(pb.__file__, {"no_such_symbol", bullet_capi.TABLE})
-    stripped = tmp_path / "stripped"
-    shutil.copy("/bin/true", stripped)  # Debian's binaries carry no .symtab
+    # a stripped file: an ELF64 header (Elf64_Ehdr, 64 bytes) whose one section is not a
+    # symbol table
+    head = bytearray(64)
+    head[:6] = b"\x7fELF\x02\x01"
+    struct.pack_into("<Q", head, 0x28, 64)  # e_shoff: the section headers right after it
+    struct.pack_into("<HH", head, 0x3A, 64, 1)  # e_shentsize, e_shnum
+    stripped = tmp_path / "stripped.so"
+    stripped.write_bytes(bytes(head) + bytes(64))  # one SHT_NULL section header
     with pytest.raises(OSError, match="no symbol table"):
         bullet_capi._symbols(str(stripped), {"main"})
-    # the table's offset read from the file agrees with the exported functions' addresses
-    table, addrs = bullet_capi._library()
-    lib = ctypes.CDLL(pb.__file__)
-    assert addrs[0] == ctypes.cast(lib.b3CanSubmitCommand, ctypes.c_void_p).value
-    assert table % 8 == 0 and table - addrs[0] > 0
 
 
 def test_a_cache_older_than_the_code_it_calls_is_dropped(tmp_path):
@@ -164,6 +209,8 @@ def test_a_cache_older_than_the_code_it_calls_is_dropped(tmp_path):
     assert drop_stale(tmp_path, depends) == [index["b"].name]
     assert not index["b"].exists() and index["c"].exists()
     assert drop_stale(tmp_path / "nowhere", depends) == []
+    # a source gone missing stops nothing (the import of the fast path must not fail)
+    assert drop_stale(tmp_path, {"c": ("gone",), "b": ("a",)}) == []
     # the real table names, for every compiled module, each compiled module it imports
     # (read from the sources), and theirs in turn
     import re

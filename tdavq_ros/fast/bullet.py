@@ -270,14 +270,16 @@ class Route:
         return route
 
     def begin(self) -> np.ndarray:
-        """The world's state into ``ws`` (after its reset): tip and step count. Raises, as
+        """The world's state into ``ws`` (after its reset): what ``fast_adopt`` hands back, so
+        that a trial whose first command fails leaves the world as it found it. Raises, as
         pybullet does, when the world's client is no longer the one the route was built on
         (closed): its handle is then freed memory."""
         if self._current() != self.wp[HANDLE]:
             raise RuntimeError("Not connected to physics server (the world's client is closed)")
-        ws = self.ws
-        ws[TX], ws[TY] = (float(v) for v in self.world.tip)
-        ws[STEPS] = self.world.steps
+        ws, w = self.ws, self.world
+        ws[TX], ws[TY] = (float(v) for v in w.tip)
+        ws[FX], ws[FY], ws[MZ] = (float(v) for v in w.wrench)
+        ws[CONTACT], ws[DEPTH], ws[STEPS] = float(w.touching), w.depth(), w.steps
         return ws
 
     def end(self, code: int) -> tuple[float, float, float, float, float]:

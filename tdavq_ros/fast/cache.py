@@ -22,18 +22,20 @@ DEPENDS = {
 def drop_stale(folder: Path, depends: dict[str, tuple[str, ...]] = DEPENDS) -> list[str]:
     """Delete the cache index of each module in ``depends`` that is older than one of its
     dependencies' sources; the names deleted. Another process deleting the same file first,
-    or a folder without a cache, is not an error."""
+    a read-only or missing cache, or a missing source is not an error (nothing is deleted).
+    Only the package's own ``__pycache__`` is looked at: a cache under ``NUMBA_CACHE_DIR`` or
+    numba's per-user fallback (a read-only install) is left to numba."""
     cache = folder / "__pycache__"
     dropped: list[str] = []
     if not cache.is_dir():
         return dropped
     for mod, deps in depends.items():
-        newest = max((folder / f"{d}.py").stat().st_mtime for d in deps)
-        for index in cache.glob(f"{mod}.*.nbi"):
-            try:
+        try:
+            newest = max((folder / f"{d}.py").stat().st_mtime for d in deps)
+            for index in cache.glob(f"{mod}.*.nbi"):
                 if index.stat().st_mtime < newest:
                     index.unlink()
                     dropped.append(index.name)
-            except FileNotFoundError:
-                pass
+        except OSError:  # gone meanwhile, read-only, a source missing: numba decides alone
+            continue
     return dropped
