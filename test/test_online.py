@@ -1158,3 +1158,25 @@ def test_the_silence_warning_names_every_silent_input(tmp_path):
     s.wall = lambda: now + 5.0  # both inputs silent for 5 s
     assert s.check_silence() and s.silent == ["pose", "wrench"]
     assert warns == ["input silent for 1.0 s (pose, wrench): robot stopped, trial 1 aborted"]
+
+
+def test_the_nodes_log_throttle_keys_on_the_kind_of_message_not_the_call_site():
+    """One kind of message (differing only in its numbers) at most once per period; another
+    kind is not held back by it (rclpy's throttle keys on the call site, and every message
+    of the session goes through one: a reset's error hid a failed checkpoint's)."""
+    from tdavq_ros.training.online_status import throttled
+
+    got, now = [], [0.0]
+    log = throttled(got.append, 5.0, clock=lambda: now[0])
+    log("reset service /driver/home not available: waiting for it")
+    log("checkpoint /run/ck.npz not written (trial 2): [Errno 17] File exists")
+    log("checkpoint /run/ck.npz not written (trial 3): [Errno 17] File exists")  # same kind
+    now[0] = 4.9
+    log("checkpoint /run/ck.npz not written (trial 4): [Errno 17] File exists")
+    now[0] = 5.0
+    log("checkpoint /run/ck.npz not written (trial 5): [Errno 17] File exists")
+    assert [m.split(":")[0] for m in got] == [
+        "reset service /driver/home not available",
+        "checkpoint /run/ck.npz not written (trial 2)",
+        "checkpoint /run/ck.npz not written (trial 5)",
+    ]

@@ -27,7 +27,7 @@ from tdavq_ros.nodes import ros_io
 from tdavq_ros.nodes.planner_outputs import PlannerOutputs
 from tdavq_ros.nodes.planner_params import apply_changes, check_changes, declare, read
 from tdavq_ros.training.online import OnlineSession
-from tdavq_ros.training.online_status import Hooks
+from tdavq_ros.training.online_status import Hooks, throttled
 
 STEADY = rclpy.clock.ClockType.STEADY_TIME
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -133,8 +133,10 @@ class Planner(LifecycleNode):
             done=self._done,
             decision=self.out.decision,
             info=log.info,
-            warn=lambda m: log.warn(m, throttle_duration_sec=5.0),
-            error=lambda m: log.error(m, throttle_duration_sec=5.0),
+            # each kind of message at most every 5 s; a lambda each, so that rclpy sees two
+            # call sites (it refuses one call site logging at two severities)
+            warn=throttled(lambda m: log.warn(m), 5.0),
+            error=throttled(lambda m: log.error(m), 5.0),
         )
         self.session = OnlineSession(
             cfg,

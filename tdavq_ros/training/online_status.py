@@ -7,6 +7,8 @@ into a ``diagnostic_msgs/DiagnosticStatus``. Levels are those of DiagnosticStatu
 from __future__ import annotations
 
 import itertools
+import math
+import re
 import time
 from collections import deque
 from collections.abc import Callable
@@ -35,6 +37,28 @@ class Hooks:
     info: Callable[[str], None] = _nothing
     warn: Callable[[str], None] = _nothing
     error: Callable[[str], None] = _nothing
+
+
+def throttled(
+    emit: Callable[[str], None], period: float, clock: Callable[[], float] = time.monotonic
+) -> Callable[[str], None]:
+    """``emit`` at most once per ``period`` seconds for each kind of message: messages that
+    differ only in their numbers (a trial, an attempt, a time) are one kind. rclpy's own
+    ``throttle_duration_sec`` keys on the call site, so a node that logs every message
+    through one function would let a reset's error hide a failed checkpoint's for the whole
+    period."""
+    last: dict[str, float] = {}
+
+    def log(message: str) -> None:
+        kind = re.sub(r"\d+", "#", message)
+        now = clock()
+        if now - last.get(kind, -math.inf) >= period:
+            if len(last) > 256:  # kinds are a code's few templates; a flood resets them
+                last.clear()
+            last[kind] = now
+            emit(message)
+
+    return log
 
 
 class Status(NamedTuple):
