@@ -70,6 +70,29 @@ def bare_physics_step(world, steps: int = 20000, trial: int = 600) -> float:
     return total / steps * 1e6
 
 
+def compiled_world_step(world, steps: int = 20000, trial: int = 300) -> float:
+    """us per step of the peg world alone on the fast path's C-API route (``bullet.push``:
+    the velocity, the physics step, the pose and contact queries, the wrench), random actions,
+    a reset every ``trial`` steps (outside the timing); nan when the route is refused."""
+    from tdavq_ros.fast import bullet
+
+    route = bullet.Route.of(world)
+    if isinstance(route, str):
+        return float("nan")
+    rng = np.random.default_rng(0)
+    total, done = 0.0, 0
+    while done < steps:
+        world.reset(seed=done)
+        acts = rng.integers(8, size=trial)
+        route.begin()
+        t = time.perf_counter()
+        code = bullet.push_many(*route.args, acts)
+        total += time.perf_counter() - t
+        route.end(code)
+        done += trial
+    return total / done * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -94,11 +117,14 @@ def main() -> None:
         train(cfg, seed=0, trials=1, use_fast=False, world=worlds[False])  # warm the ray memo
         times: dict[bool, list[float]] = {p: [] for p in paths}
         bare: list[float] = []
+        alone: list[float] = []
         for _ in range(args.repeat):
             for p in paths:
                 times[p].append(per_step(cfg, TRIALS[name], p, worlds[p]))
             if cfg.task.kind == "peg":
                 bare.append(bare_physics_step(worlds[False]))
+                if True in worlds:
+                    alone.append(compiled_world_step(worlds[True]))
         for w in worlds.values():
             w.close()
         for p in paths:
@@ -115,6 +141,10 @@ def main() -> None:
             b = statistics.median(bare)
             print(f"{name:10s} PyBullet's bare step {b:.2f} us; the fast path's step is "
                   f"{statistics.median(times[paths[-1]]) / b:.2f}x it")  # fmt: skip
+        if alone:
+            a = statistics.median(alone)
+            print(f"{name:10s} the world's compiled step alone (no learner, no task) {a:.2f} us, "
+                  f"{a / statistics.median(bare):.2f}x the bare step")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -171,6 +171,17 @@ def push(wp, ws, vel, info, dx, dy):
 
 
 @njit(cache=True)
+def push_many(wp, ws, vel, info, moves, acts):
+    """``push`` for each action of ``acts`` (the world's step alone: ``bench_steps.py``);
+    0, or the first failed push's code."""
+    for a in acts:
+        r = push(wp, ws, vel, info, moves[a, 0], moves[a, 1])
+        if r != 0:
+            return r
+    return 0
+
+
+@njit(cache=True)
 def _si(ws):
     """PegInHoleWorld._si: tip x, y (m), Fx, Fy (N), Mz (N m)."""
     L = ws[UNIT]
