@@ -11,8 +11,10 @@ numba's cache) by a warm-up run first, outside the timing. For the peg, PyBullet
 timed too (``stepSimulation`` alone, inside the same kind of run: random actions from the peg's
 starts), and the fast path's step is given as a multiple of it; the line before says whether its
 world step went through PyBullet's C API (``tdavq_ros.fast.bullet``) or its Python calls
-(``TDAVQ_BULLET_CAPI=0`` compares the two). To compare two versions of the
-code, run it from each checkout in turn (PYTHONPATH=<checkout>) on the same machine state.
+(``TDAVQ_BULLET_CAPI=0`` compares the two), and a last line times the world's compiled step
+alone (``bullet.push_many``: no task, no learner) as a multiple of the bare step. To compare
+two versions of the code, run it from each checkout in turn (PYTHONPATH=<checkout>) on the
+same machine state.
 """
 
 from __future__ import annotations
