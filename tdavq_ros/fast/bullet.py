@@ -10,15 +10,16 @@ C functions are called through their addresses (``_c``: an LLVM call through a p
 compiled code holds no address and numba's disk cache stays valid across processes. Pointers and
 C ints travel as int64. From ``SharedMemoryPublic.h`` (bullet3 3.2.x):
 
-- the statuses: CMD_ACTUAL_STATE_UPDATE_COMPLETED = 21, CMD_STEP_FORWARD_SIMULATION_COMPLETED =
-  26, CMD_CONTACT_POINT_INFORMATION_COMPLETED = 39 (``EnumSharedMemoryServerStatus``);
+- the statuses: CMD_ACTUAL_STATE_UPDATE_COMPLETED = 21 and
+  CMD_CONTACT_POINT_INFORMATION_COMPLETED = 39 (``EnumSharedMemoryServerStatus``; a step's
+  status only selects what pybullet reports, as here nothing);
 - ``struct b3ContactInformation``: an int count, then (offset 8) a pointer to the points;
 - ``struct b3ContactPointData``: 5 ints, then from byte 24 doubles: position on A (3), on B (3),
   the normal on B (3), distance, normal force, friction force 1, 2, direction 1 (3), 2 (3);
   176 bytes.
 
-``PegInHoleWorld.fast_physics`` checks these against pybullet's own answers before the path is
-used (``check``).
+``Route.of`` checks these against pybullet's own answers (``PegInHoleWorld.fast_physics``'s
+probe) before the route is used.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ import tdavq_ros.fast.tile_kernel as _tk
 # ws: the world's state (what push/_read write), then its constants
 (TX, TY, FX, FY, MZ, CONTACT, DEPTH, STEPS, LO_X, HI_X, HI_Y, INV_DT, PEG_L, HOLE_L, HOLE_R,
  UNIT, PEG, N_WS) = range(18)  # fmt: skip
-STATE_DONE, STEP_DONE, CONTACTS_DONE = 21, 26, 39
+STATE_DONE, CONTACTS_DONE = 21, 39
 POINT = 176  # sizeof(b3ContactPointData)
 # push's returns: 0, NOT_CONNECTED, or -(100 + a status that was not the one expected)
 NOT_CONNECTED = -1
@@ -104,6 +105,30 @@ def _submit(wp, cmd):
 
 
 @njit(cache=True)
+def _pose(wp, info, peg):
+    """pybullet_internalGetBasePositionAndOrientation's query: its status's type; on success
+    the position's address (``actualStateQ``) is in ``info[2]``."""
+    status = _c_pp(wp[SUBMIT], wp[HANDLE], _c_pi(wp[STATE_INIT], wp[HANDLE], peg))
+    s = _c_i(wp[STATUS_TYPE], status)
+    if s == STATE_DONE:
+        _c_state(wp[STATE_GET], status, 0, 0, 0, 0, info.ctypes.data + 16, 0, 0)
+    return s
+
+
+@njit(cache=True)
+def _contacts(wp, info, peg):
+    """pybullet_getContactPointData(bodyA=peg)'s query: (its status's type, the number of
+    points); on success the points' address is in ``info[1]``."""
+    cmd = _c_p(wp[CONTACT_INIT], wp[HANDLE])
+    _c_vpi(wp[CONTACT_FILTER_A], cmd, peg)
+    s = _submit(wp, cmd)
+    if s != CONTACTS_DONE:
+        return s, 0
+    _c_vpp(wp[CONTACT_GET], wp[HANDLE], info.ctypes.data)
+    return s, np.int64(np.int32(info[0] & 0xFFFFFFFF))
+
+
+@njit(cache=True)
 def push(wp, ws, vel, info, dx, dy):
     """PegInHoleWorld.push(dx, dy) with its _read, on the world's ``ws``: 0, or NOT_CONNECTED,
     or -(100 + the status) when a command's status was not the one pybullet.c expects."""
@@ -127,24 +152,17 @@ def push(wp, ws, vel, info, dx, dy):
     _submit(wp, _c_p(wp[INIT_STEP], h))  # pybullet_stepSimulation (its status only reported)
     # -- _read -----------------------------------------------------------------------------------
     ox, oy = ws[TX], ws[TY]
-    status = _c_pp(wp[SUBMIT], h, _c_pi(wp[STATE_INIT], h, peg))  # getBasePositionAndOr..
-    s = _c_i(wp[STATUS_TYPE], status)
+    s = _pose(wp, info, peg)  # pybullet_getBasePositionAndOrientation
     if s != STATE_DONE:
         return -(100 + s)
-    _c_state(wp[STATE_GET], status, 0, 0, 0, 0, info.ctypes.data + 16, 0, 0)  # &actualStateQ
-    q = info[2]
-    ws[TX] = tx = _f64_at(q)
-    ws[TY] = ty = _f64_at(q + 8)
+    ws[TX] = tx = _f64_at(info[2])
+    ws[TY] = ty = _f64_at(info[2] + 8)
     wy = oy + ws[PEG_L]
     fx = fy = mz = 0.0
     touching = False
-    cmd = _c_p(wp[CONTACT_INIT], h)  # pybullet_getContactPointData(bodyA=peg)
-    _c_vpi(wp[CONTACT_FILTER_A], cmd, peg)
-    s = _submit(wp, cmd)
+    s, n_points = _contacts(wp, info, peg)  # pybullet_getContactPointData(bodyA=peg)
     if s != CONTACTS_DONE:
         return -(100 + s)
-    _c_vpp(wp[CONTACT_GET], h, info.ctypes.data)
-    n_points = np.int64(np.int32(info[0] & 0xFFFFFFFF))
     base = info[1]
     for i in range(n_points):
         p = base + i * POINT + 24  # the doubles (see the layout above)
@@ -226,22 +244,16 @@ def tile_peg_trial(wp, ws, vel, info, moves, u, iv, fv, ci, cf, tf, xb, inv, low
 def probe(wp, info, peg):
     """The peg's position and contact count through the C API, changing nothing (``_read``'s
     two queries): (x, y, count, the first status that was not the one expected, or 0)."""
-    h = wp[HANDLE]
-    if _c_i(wp[CAN_SUBMIT], h) != 1:
+    if _c_i(wp[CAN_SUBMIT], wp[HANDLE]) != 1:
         return 0.0, 0.0, -1, NOT_CONNECTED
-    status = _c_pp(wp[SUBMIT], h, _c_pi(wp[STATE_INIT], h, peg))
-    s = _c_i(wp[STATUS_TYPE], status)
+    s = _pose(wp, info, peg)
     if s != STATE_DONE:
         return 0.0, 0.0, -1, s
-    _c_state(wp[STATE_GET], status, 0, 0, 0, 0, info.ctypes.data + 16, 0, 0)
     x, y = _f64_at(info[2]), _f64_at(info[2] + 8)
-    cmd = _c_p(wp[CONTACT_INIT], h)
-    _c_vpi(wp[CONTACT_FILTER_A], cmd, peg)
-    s = _submit(wp, cmd)
+    s, n_points = _contacts(wp, info, peg)
     if s != CONTACTS_DONE:
         return x, y, -1, s
-    _c_vpp(wp[CONTACT_GET], h, info.ctypes.data)
-    return x, y, np.int64(np.int32(info[0] & 0xFFFFFFFF)), 0
+    return x, y, n_points, 0
 
 
 class Route:
