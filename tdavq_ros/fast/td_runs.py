@@ -234,25 +234,25 @@ class FastPeg(_Kernel, _OnPeg):
         q, visits, wslot, wrows, wq, wz, cc, chalf2 = arrays
         args = (iv, fv, self.ci, self.cf, self.tf, self.xb, self.axes)
         peg_step, world_step, route = k.peg_step, self.world.fast_step, self.route
-        u = int(iv[k.U_T])
-        if not isinstance(route, str):
+        c_api = not isinstance(route, str)  # else the world's step through pybullet's Python
+        if c_api:
             route.begin()
+        u = int(iv[k.U_T])
         while True:
-            if isinstance(route, str):  # the world's step through pybullet's Python calls
-                o = world_step(u)
-                u = peg_step(*o, *args, q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)
-                if u >= 0:
-                    continue
+            grown = (q, visits, wslot, wrows, wq, wz, cc, chalf2, rs)
+            if c_api:
+                u = _b.peg_trial(*route.args, u, *args, *grown)
             else:
-                u = _b.peg_trial(*route.args, u, *args, q, visits, wslot, wrows, wq, wz, cc,
-                                 chalf2, rs)  # fmt: skip
+                while u >= 0:
+                    o = world_step(u)
+                    u = peg_step(*o, *args, *grown)
             if u != k.NEED_ROOM:
                 break
             q, visits, wslot, wrows, wq, wz, cc, chalf2 = k.grow(
                 iv, self.ci, self.cf, q, visits, wslot, wrows, wq, wz, cc, chalf2
             )
             u = int(iv[k.U_T])
-        if not isinstance(route, str):
+        if c_api:
             o = route.end(u)
         end = self._store(iv, fv, (q, visits, wslot, wrows, wq, wz, cc, chalf2), rs)
         self._end_peg(trainer, end, o, float(fv[k.RET]), u == k.REFUSED, self.agent._scaled)
