@@ -9,7 +9,7 @@ same commands on the same world: the physics is the same, bit for bit.
 pybullet does not expose that handle. It lives in the module's static table
 ``sPhysicsClients1[client id]``, whose offset this module reads from the extension's ELF symbol
 table (the wheels ship it). Every step of that is checked, and any failure leaves the fast path
-on the Python calls (``handles`` returns None and ``why_not`` says why):
+on the Python calls (``connect`` returns the reason instead):
 
 - the extension is an ELF64 file with a symbol table naming ``sPhysicsClients1`` and the
   functions below;
@@ -29,7 +29,7 @@ from functools import lru_cache
 
 import pybullet as pb
 
-#: the C functions the compiled step calls, in the order of ``handles``' array (after the handle)
+#: the C functions the compiled step calls, in the order of ``connect``'s tuple (after the handle)
 FUNCTIONS = (
     "b3CanSubmitCommand",
     "b3SubmitClientCommandAndWaitStatus",
@@ -85,8 +85,8 @@ def _symbols(path: str, names: set[str]) -> dict[str, int]:
 
 
 @lru_cache(maxsize=1)
-def _library() -> tuple[int, tuple[int, ...]]:
-    """(address of the client table, the functions' addresses) in this process."""
+def _library() -> tuple[int, tuple[int, ...], ctypes.CDLL]:
+    """(address of the client table, the functions' addresses, the library) in this process."""
     path = pb.__file__
     offsets = _symbols(path, {TABLE, *FUNCTIONS})
     lib = ctypes.CDLL(path)  # the module already loaded: dlopen returns it, not a copy
@@ -94,24 +94,10 @@ def _library() -> tuple[int, tuple[int, ...]]:
     bases = {a - offsets[n] for a, n in zip(addrs, FUNCTIONS)}
     if len(bases) != 1:
         raise OSError(f"{path}: its exported functions give {len(bases)} load addresses")
-    return bases.pop() + offsets[TABLE], tuple(addrs)
-
-
-def _client(cid: int) -> int:
-    addrs = _library()[1]
-    if not 0 <= cid < MAX_CLIENTS:
-        raise OSError(f"client id {cid} is outside pybullet's table")
-    handle = current(cid)
-    can = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)(addrs[0])
-    if not handle or can(handle) != 1:
-        raise OSError(f"pybullet's table has no connected client at id {cid}")
-    lib = ctypes.CDLL(pb.__file__)
-    lib.b3GetNumBodies.restype = ctypes.c_int
-    lib.b3GetNumBodies.argtypes = [ctypes.c_void_p]
-    n = lib.b3GetNumBodies(handle)
-    if n != pb.getNumBodies(physicsClientId=cid):
-        raise OSError(f"the handle at id {cid} counts {n} bodies, pybullet another number")
-    return handle
+    for name in ("b3CanSubmitCommand", "b3GetNumBodies"):  # the checks' two calls
+        getattr(lib, name).restype = ctypes.c_int
+        getattr(lib, name).argtypes = [ctypes.c_void_p]
+    return bases.pop() + offsets[TABLE], tuple(addrs), lib
 
 
 def current(cid: int) -> int:
@@ -122,19 +108,19 @@ def current(cid: int) -> int:
     return ctypes.c_void_p.from_address(_library()[0] + 8 * int(cid)).value or 0
 
 
-def handles(cid: int) -> tuple[int, ...] | None:
-    """(client handle, *the FUNCTIONS' addresses) for pybullet's client ``cid``, or None when
-    any check fails (``why_not(cid)`` says which)."""
+def connect(cid: int) -> tuple[int, ...] | str:
+    """(client handle, *the FUNCTIONS' addresses) for pybullet's client ``cid``, or why not
+    (a string) when any check fails."""
     try:
-        return (_client(cid), *_library()[1])
-    except (OSError, ValueError, AttributeError):
-        return None
-
-
-def why_not(cid: int) -> str:
-    """Why ``handles(cid)`` is None ('' when it is not)."""
-    try:
-        _client(cid)
-    except (OSError, ValueError, AttributeError) as e:
+        _, addrs, lib = _library()
+    except (OSError, ValueError, AttributeError, struct.error) as e:
         return str(e)
-    return ""
+    if not 0 <= cid < MAX_CLIENTS:
+        return f"client id {cid} is outside pybullet's table"
+    handle = current(cid)
+    if not handle or lib.b3CanSubmitCommand(handle) != 1:
+        return f"pybullet's table has no connected client at id {cid}"
+    n, m = lib.b3GetNumBodies(handle), pb.getNumBodies(physicsClientId=cid)
+    if n != m:
+        return f"the handle at id {cid} counts {n} bodies, pybullet {m}"
+    return (handle, *addrs)

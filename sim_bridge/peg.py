@@ -307,9 +307,9 @@ class PegInHoleWorld(BulletWorld):
         own = all(getattr(type(self), n) is getattr(PegInHoleWorld, n) for n in names)
         if not own or set(names) & vars(self).keys():
             return {"why": f"{type(self).__name__} changes fast_step, push, _read or _si"}
-        handles = bullet_capi.handles(self._cid)
-        if handles is None:
-            return {"why": bullet_capi.why_not(self._cid)}
+        handles = bullet_capi.connect(self._cid)
+        if isinstance(handles, str):
+            return {"why": handles}
         cid = self._cid
         pos, _ = pb.getBasePositionAndOrientation(self.peg, physicsClientId=cid)
         contacts = len(pb.getContactPoints(bodyA=self.peg, physicsClientId=cid))

@@ -129,8 +129,8 @@ def test_the_route_refuses_what_it_cannot_vouch_for(worlds):
     assert "differ from pybullet's" in bullet.Route.of(w)
     del w.fast_physics
     assert "no fast_physics" in bullet.Route.of(object())
-    assert "no connected client at id 1023" in bullet_capi.why_not(1023)
-    assert bullet_capi.handles(1023) is None
+    assert "no connected client at id 1023" in bullet_capi.connect(1023)
+    assert "outside pybullet's table" in bullet_capi.connect(1024)
     assert bullet_capi.current(1023) == 0
 
 
