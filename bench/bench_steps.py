@@ -81,6 +81,7 @@ def compiled_world_step(world, steps: int = 20000, trial: int = 300) -> float:
     route = bullet.Route.of(world)
     if isinstance(route, str):
         return float("nan")
+    bullet.push_many(*route.args, np.zeros(0, dtype=np.int64))  # compiled or loaded: untimed
     rng = np.random.default_rng(0)
     total, done = 0.0, 0
     while done < steps:
