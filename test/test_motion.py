@@ -12,6 +12,7 @@ from tdavq_ros.training.motion import (
     BLOCKED,
     REACHED,
     TIMEOUT,
+    Fit,
     Move,
     MoveLimits,
     ramped,
@@ -180,7 +181,11 @@ def test_the_motion_status_counts_outcomes_rate_and_bumps_over_the_last_moves():
         "reached": 85,
         "blocked": 20,
         "timed_out": 25,
+        "turn_blocked": 0,
+        "obstacle": 0,
         "bumps_per_100": f"{bumps:.1f}",
+        "turning_s": "0.0",
+        "drive": "holonomic",
         "speed": f"{lim.speed:.3g}",
         "stall_time": "0.2",
         "step_timeout": "2",
@@ -220,7 +225,7 @@ def test_a_moves_speed_is_the_least_squares_slope_of_its_window_and_progress_its
             vx = np.polyfit(np.array(ts)[keep], np.array(xs)[keep], 1)[0]
             vy = np.polyfit(np.array(ts)[keep], np.array(ys)[keep], 1)[0]
             assert m.speed() == pytest.approx(math.hypot(vx, vy), rel=1e-6)
-    assert m.target() == (0.6 * 0.5, 0.8 * 0.5)
+    assert m.target() == (0.6 * 0.5, 0.8 * 0.5, 0.0)
     # the ramp: towards the target by at most accel * dt along the gap, at once without accel
     assert ramped((3.0, 4.0), (0.0, 0.0), 0.1, 10.0) == pytest.approx((0.6, 0.8))
     assert ramped((3.0, 4.0), (0.0, 0.0), 0.1, 0.0) == (3.0, 4.0)
@@ -256,7 +261,7 @@ def test_stop_drops_the_move_and_a_held_outcome_and_the_next_move_ramps_from_res
     m.start(0, np.zeros(2), 0.0)
     for k in range(1, 10):  # ramp up to full speed
         v = m.command(k * T)
-    assert v == pytest.approx((lim.speed, 0.0))
+    assert v == pytest.approx((lim.speed, 0.0, 0.0))
     assert m.hold(BLOCKED) == STOP and m.held == BLOCKED and m.move is not None
     assert m.v == STOP
     m.start(0, np.zeros(2), 2.0)
@@ -339,7 +344,7 @@ def test_a_new_motion_commands_from_rest_with_its_clock_at_zero():
 
     m = Motion(limits(accel=10.0), [(1.0, 0.0)])
     v = m.start(0, np.zeros(2), 1.0)  # 1 s since t = 0: 10 m/s of the 50
-    assert v == pytest.approx((10.0, 0.0))
+    assert v == pytest.approx((10.0, 0.0, 0.0))
 
 
 def test_a_decision_reports_its_move_start_end_action_outcome_progress_and_trial():
@@ -371,10 +376,9 @@ def test_the_rate_is_over_the_last_100_ends_only():
 def _window(times):
     """A move whose stall window holds exactly these (time, x = time) samples."""
     m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, limits(stall_time=100.0, step_timeout=1e3))
-    m._win.clear()
-    m._sums, m._sty = [0.0] * 6, 0.0
+    m._fit = Fit(2)
     for t in times:
-        m._add(t, t, 0.0)
+        m._fit.add(t, t, 0.0)
     return m
 
 

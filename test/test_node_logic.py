@@ -25,7 +25,7 @@ PEG = TaskParams(
 
 
 def gate(**kw) -> InputGate:
-    off = {"stale_after": 0.0, "max_future": 0.0, **kw}
+    off = {"stale_after": 0.0, "max_future": 0.0, "max_pose_std": 0.0, **kw}
     return InputGate("map", Task(PEG).reject, **off)
 
 
@@ -51,8 +51,8 @@ def test_gate_rejects_each_kind_and_counts_it():
     assert g.check("pose", "map", np.array([-0.004, 0.05]), now, now)  # inside the margin
     assert g.check("pose", "map", ok, now - 0.1, now) is False  # older than the last accepted
     assert g.rejected == {
-        "nan": 3, "frame": 1, "stale": 1, "future": 1, "order": 1, "workspace": 2,
-        "wrench": 2, "learner": 0,
+        "nan": 3, "frame": 1, "orientation": 0, "uncertain": 0, "stale": 1, "future": 1,
+        "order": 1, "workspace": 2, "wrench": 2, "learner": 0,
     }  # fmt: skip
     # every message that reached the gate is counted per input, accepted or not
     assert g.received == {"pose": 10, "wrench": 2}
@@ -283,7 +283,7 @@ def test_gate_edges_exactly_at_each_limit_and_the_range_input():
     """A stamp exactly stale_after old or max_future ahead is still accepted (the limits are
     "more than"), an equal stamp is not out of order, 0 turns a check off, the clock checks
     run for any positive clock reading, forget drops one input only, and the range input
-    (stored, no task uses it) passes whatever it carries."""
+    (in the scanner's frame, its beams judged one by one) is judged by its stamp only."""
     ok = np.array([0.1, 0.1])
     g = gate(stale_after=0.5, max_future=1.0)
     assert g.why("pose", "map", ok, 99.5, 100.0) is None
@@ -300,7 +300,44 @@ def test_gate_edges_exactly_at_each_limit_and_the_range_input():
     assert g.check("pose", "map", ok, 99.8, 100.0)  # the same stamp again: not out of order
     g.forget("pose")
     assert g.stamp == {"wrench": 99.8}
-    assert g.why("range", "elsewhere", np.array([math.nan]), math.nan, 100.0) is None
+    assert g.why("range", "elsewhere", np.array([math.nan]), 99.8, 100.0) is None
+    assert g.why("range", "elsewhere", np.array([0.5]), math.nan, 100.0) == "nan"
+    assert g.why("range", "elsewhere", np.array([0.5]), 99.0, 100.0) == "stale"
+
+
+def pose_msg_value(q=(0.0, 0.0, 0.0, 1.0), std=0.0, xy=(0.1, 0.1)) -> np.ndarray:
+    """A pose as the node's converters make it: x, y, yaw, |q|^2, std."""
+    x, y, z, w = q
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([*xy, yaw, x * x + y * y + z * z + w * w, std])
+
+
+def test_gate_rejects_a_pose_whose_orientation_is_not_a_rotation_and_an_uncertain_one():
+    """A quaternion off unit norm by more than 1 % of its squared norm, or not finite, is
+    `orientation`; with max_pose_std, a position std above it (or NaN) is `uncertain`; both
+    before the position is judged; a 2-element pose (headless) has neither check."""
+    g = gate(max_pose_std=0.3)
+    now = 100.0
+    assert g.why("pose", "map", pose_msg_value(), now, now) is None
+    h = math.sqrt(0.5)
+    assert g.why("pose", "map", pose_msg_value((0.0, 0.0, h, h)), now, now) is None
+    for q in [(0, 0, 0, 0), (0, 0, 0, 1.006), (math.nan, 0, 0, 1), (0, 0, math.inf, 1)]:
+        assert g.why("pose", "map", pose_msg_value(q), now, now) == "orientation", q
+    # the edge: |q|^2 = 1.01 passes, a hair above does not
+    assert g.why("pose", "map", pose_msg_value((0, 0, 0, math.sqrt(1.01))), now, now) is None
+    assert g.why("pose", "map", pose_msg_value((0, 0, 0, math.sqrt(1.0101))), now, now)
+    assert g.why("pose", "map", pose_msg_value(std=0.3), now, now) is None
+    assert g.why("pose", "map", pose_msg_value(std=0.3001), now, now) == "uncertain"
+    assert g.why("pose", "map", pose_msg_value(std=math.nan), now, now) == "uncertain"
+    assert gate().why("pose", "map", pose_msg_value(std=1e9), now, now) is None  # off
+    # a bad orientation and a bad position: orientation is said first; the position after
+    bad = pose_msg_value((0, 0, 0, 0), xy=(math.nan, 0.0))
+    assert g.why("pose", "map", bad, now, now) == "orientation"
+    assert g.why("pose", "map", pose_msg_value(xy=(math.nan, 0.0)), now, now) == "nan"
+    assert g.why("pose", "map", np.array([0.1, 0.1]), now, now) is None
+    g.check("pose", "map", pose_msg_value((0, 0, 0, 0)), now, now)
+    g.check("pose", "map", pose_msg_value(std=1.0), now, now)
+    assert (g.rejected["orientation"], g.rejected["uncertain"]) == (1, 1)
 
 
 def test_gate_status_names_the_silent_inputs_and_counts_every_reason():
@@ -313,7 +350,8 @@ def test_gate_status_names_the_silent_inputs_and_counts_every_reason():
     assert s.name == "inputs" and s.level == WARN
     assert s.message == "silent: pose, wrench (zero velocity)"
     want = {"received_pose": 1, "received_wrench": 1, "silent": "pose,wrench"}
-    reasons = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
+    reasons = ("nan", "frame", "orientation", "uncertain", "stale", "future", "order",
+               "workspace", "wrench", "learner")  # fmt: skip
     want.update({f"rejected_{r}": int(r == "frame") for r in reasons})
     assert s.values == want
     quiet = g.status([])

@@ -15,6 +15,7 @@ from tdavq_ros.training import run_config
 from tdavq_ros.training.motion import MoveLimits
 from tdavq_ros.training.online import STOP, OnlineSession
 from tdavq_ros.training.online_status import ERROR, OK, WARN, Hooks
+from tdavq_ros.training.scan import Scan
 from tdavq_ros.training.settings import PlannerSettings
 from tdavq_ros.training.trainer import Phase
 from tdavq_ros.training.trial_log import read_metrics
@@ -120,7 +121,7 @@ class Rig:
 
     def move(self, v):
         if v != STOP and v is not None:
-            d = np.array(v) / math.hypot(*v)
+            d = np.array(v[:2]) / math.hypot(*v)
             self.pos = np.clip(self.pos + 0.5 * d, 0.25, 9.75)
 
     def into_trial(self):
@@ -817,7 +818,7 @@ def test_setting_max_trials_to_0_means_the_task_files_trials_and_motion_limits_k
     s.apply("max_trials", 0)
     assert s.trainer.budget == r.cfg.trials == 1000
     s.apply("stall_time", 0.0)  # automatic: a multiple of one move at one step per period
-    want = MoveLimits.of(s.s, s.step_m, 0.01)
+    want = MoveLimits.of(s.s, s.step_m, 0.01, lattice=True)  # a maze: lattice moves
     assert s.motion.limits == want and s.motion.limits.speed == pytest.approx(0.5 / 0.01)
 
 
@@ -1180,3 +1181,112 @@ def test_the_nodes_log_throttle_keys_on_the_kind_of_message_not_the_call_site():
         "checkpoint /run/ck.npz not written (trial 2)",
         "checkpoint /run/ck.npz not written (trial 5)",
     ]
+
+
+# -- a differential base, a scanner, the loop's missed ticks (robots users own) -----------------
+
+
+def test_a_task_a_differential_base_cannot_drive_is_refused_naming_both(tmp_path):
+    cfg = run_config.load("peg_in_hole")
+    s = PlannerSettings(save_path=str(tmp_path / "peg.npz"), drive="differential")
+    with pytest.raises(ValueError, match="drive: differential cannot drive task kind 'peg'"):
+        OnlineSession(cfg, s, lockstep=False, call_reset=lambda: None,
+                      cancel_reset=lambda f: None, background=False)  # fmt: skip
+
+
+def wall_scan(distance: float) -> Scan:
+    """A scan of a wall ``distance`` m ahead (east) of the scanner, nothing elsewhere."""
+    angles = np.radians(np.arange(-180, 180))
+    r = np.where(np.abs(angles) < 1.0, distance / np.cos(angles), np.inf)
+    return Scan(-math.pi, math.radians(1), 0.05, 10.0, r)
+
+
+def test_a_scanned_wall_ends_a_move_as_an_obstacle_the_learner_reads_as_a_bump(tmp_path):
+    """With stop_distance, a move whose path the latest scan shows blocked ends before it moves
+    (outcome obstacle) and the learner is told it was blocked; it decides again on the same
+    observation. A scan older than input_timeout is not used; without stop_distance no scan
+    is read (the contact rule: the move goes on)."""
+    r = Rig(tmp_path, stop_distance=0.4, robot_radius=0.2, move_target="step")
+    s = r.session
+    assert s.scanning
+    seen = []
+    observe = s.trainer.observe
+    s.trainer.observe = lambda obs, blocked: seen.append(blocked) or observe(obs, blocked)
+    s.activate()
+    r.into_trial()
+    east = next(u for u, d in enumerate(s.task.directions) if d == (1.0, 0.0))
+    s.on_input("range", "laser", wall_scan(0.3), r.stamp, r.stamp)
+    m = s.motion
+    d = m.move
+    d.dx, d.dy, d.action = 1.0, 0.0, east  # the running move heads east, into the wall
+    r.pose()
+    n, k = len(seen), len(r.decisions)
+    s.tick(r.stamp)
+    assert m.counts["obstacle"] >= 1 and r.decisions[k].outcome == "obstacle"
+    assert r.decisions[k].action == east
+    assert seen[n] is True  # the learner read it as a bump
+    # a stale scan: heard more than input_timeout (0.5 s of the rig's wall clock) ago
+    r.wall.t += 0.6
+    assert s.scan() is None
+    (tmp_path / "plain").mkdir()
+    plain = Rig(tmp_path / "plain")
+    assert not plain.session.scanning
+    plain.session.on_input("range", "laser", wall_scan(0.3), 2.0, 2.0)
+    assert plain.session.scan() is None
+
+
+def test_stop_distance_cannot_be_turned_on_at_run_time_without_a_scan_subscribed(tmp_path):
+    r = Rig(tmp_path)
+    assert "no scan is subscribed" in r.session.check("stop_distance", 0.3)
+    assert r.session.check("stop_distance", 0.0) is None
+    (tmp_path / "on").mkdir()
+    on = Rig(tmp_path / "on", stop_distance=0.3)
+    assert on.session.check("stop_distance", 0.5) is None
+    on.session.apply("stop_distance", 0.5)
+    assert on.session.motion.limits.stop_at == 0.5
+
+
+def test_a_loop_at_four_fifths_of_its_rate_misses_a_fifth_of_its_ticks(tmp_path):
+    """Missed ticks are the ticks due by the elapsed time minus those run: a timer that runs
+    steadily at 0.8 of control_rate (every 1.25 periods, no gap long) misses 20 % of them, an
+    ERROR above 10 %; at the full rate none; 0.995 of it is a WARN (0.5 % is not above 1 %:
+    OK). Nothing falls due while inactive."""
+    from tdavq_ros.training.online_status import LoopStats
+
+    for factor, want_share, want_level in ((0.8, 0.2, ERROR), (1.0, 0.0, OK),
+                                           (0.98, 0.02, WARN), (0.995, 0.005, OK)):  # fmt: skip
+        clock = [0.0]
+        st = LoopStats(False, clock=lambda: clock[0])
+        period = 0.01
+        for _ in range(1000):
+            st.tick(period)
+            clock[0] += period / factor
+        status = st.status(100.0)
+        share = float(status.values["missed_share"])
+        assert share == pytest.approx(want_share, abs=0.002), factor
+        assert status.level == want_level, factor
+        assert float(status.values["achieved_rate"]) == pytest.approx(100 * factor, rel=0.002)
+    # a second window counts only its own ticks; an inactive gap is not missed
+    clock = [0.0]
+    st = LoopStats(False, clock=lambda: clock[0])
+    for _ in range(100):
+        st.tick(0.01)
+        clock[0] += 0.01
+    st.status(100.0)
+    clock[0] += 50.0  # deactivated for 50 s
+    st.restart()
+    for _ in range(100):
+        st.tick(0.01)
+        clock[0] += 0.0125
+    s2 = st.status(100.0)
+    assert float(s2.values["missed_share"]) == pytest.approx(0.2, abs=0.01)
+    assert s2.values["missed_ticks"] == pytest.approx(25, abs=1)
+
+
+def test_a_stopped_sim_clock_is_said_in_the_control_loop_status(tmp_path):
+    from tdavq_ros.training.online_status import LoopStats
+
+    st = LoopStats(False)
+    st.clock_stopped = True
+    s = st.status(50.0)
+    assert s.level == WARN and "has stopped" in s.message

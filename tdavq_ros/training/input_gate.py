@@ -4,7 +4,11 @@ Plain Python (no rclpy; stamps and clock readings in seconds), so it is tested w
 message is rejected, in this order, for: a wrong ``frame`` (the contract names one), a value the
 task calls impossible (``nan``/inf, a pose outside the ``workspace``, a ``wrench`` beyond the
 plausible), a stamp older than ``stale_after`` or further ahead than ``max_future`` of the
-node's clock, or a stamp older than the last one accepted on the same input (``order``). When an
+node's clock, or a stamp older than the last one accepted on the same input (``order``). A pose
+(``POSE``) is first checked for its ``orientation`` (a quaternion that is not finite or not of
+unit norm within ``QUAT_TOL``: its yaw means nothing) and, with ``max_pose_std``, for being
+``uncertain`` (a localiser that has lost the robot). A scan (``range``) is in the scanner's own
+frame and its beams are checked one by one (``scan.py``): only its stamp is judged here. When an
 input falls silent its last stamp is forgotten (``forget``): a restarted driver may start its
 clock anywhere.
 """
@@ -18,7 +22,13 @@ from typing import Any
 from .online_status import OK, WARN, Status
 
 #: Why an input message was rejected (counted per reason in /diagnostics).
-REASONS = ("nan", "frame", "stale", "future", "order", "workspace", "wrench", "learner")
+REASONS = ("nan", "frame", "orientation", "uncertain", "stale", "future", "order", "workspace",
+           "wrench", "learner")  # fmt: skip
+#: what a pose holds (``nodes/ros_io.planar_pose``): position (m), yaw (rad), the orientation
+#: quaternion's squared norm, the position's standard deviation (m)
+POSE = ("x", "y", "yaw", "q_norm2", "std")
+#: how far from 1 a quaternion's squared norm may be (float32 drivers are within 1e-6)
+QUAT_TOL = 0.01
 
 
 class InputGate:
@@ -28,12 +38,15 @@ class InputGate:
         reject_value: Callable[[str, Any], str | None],
         stale_after: float,
         max_future: float,
+        max_pose_std: float,
     ) -> None:
-        """``reject_value(name, value)`` is the task's check (None: plausible); ``stale_after``
-        and ``max_future`` in s (0: off), as the planner's settings of those names."""
+        """``reject_value(name, value)`` is the task's check (None: plausible); ``stale_after``,
+        ``max_future`` (s) and ``max_pose_std`` (m) 0: off, as the planner's settings of those
+        names."""
         self.frame = frame
         self.reject_value = reject_value
         self.stale_after, self.max_future = stale_after, max_future
+        self.max_pose_std = max_pose_std
         self.rejected = dict.fromkeys(REASONS, 0)
         self.received: dict[str, int] = {}  # messages that reached the gate, per input
         self.stamp: dict[str, float] = {}  # last accepted stamp per input
@@ -50,13 +63,18 @@ class InputGate:
 
     def why(self, name: str, frame: str, value: Any, stamp: float, now: float) -> str | None:
         """The reason a message is rejected, or None (nothing is counted or remembered)."""
-        if name == "range":  # not used by any task's state: only stored
-            return None
-        if frame != self.frame:
-            return "frame"
-        why = self.reject_value(name, value)
-        if why is not None:
-            return why
+        if name != "range":  # a scan's frame is the scanner's, its beams judged one by one
+            if frame != self.frame:
+                return "frame"
+            if name == "pose" and len(value) > 3:
+                if not abs(value[3] - 1.0) <= QUAT_TOL:  # NaN fails too
+                    return "orientation"
+                if self.max_pose_std > 0.0 and not value[4] <= self.max_pose_std:
+                    return "uncertain"
+                value = value[:2]  # the task judges the position
+            why = self.reject_value(name, value)
+            if why is not None:
+                return why
         if not math.isfinite(stamp):
             return "nan"
         if now > 0.0:  # sim time before the first /clock reads 0: nothing to compare with

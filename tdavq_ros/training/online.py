@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .input_gate import InputGate
-from .motion import MOTION_SETTINGS, REACHED, STOP, Motion, MoveLimits
+from .motion import DIFFERENTIAL, MOTION_SETTINGS, OBSTACLE, REACHED, STOP, Cmd, Motion, MoveLimits
 from .online_status import (
     Faults,
     Hooks,
@@ -41,6 +41,7 @@ class OnlineSession:
         settings: PlannerSettings,
         *,
         lockstep: bool,
+        sim_time: bool = False,
         call_reset: Callable[[], Any | None],
         cancel_reset: Callable[[Any], None],
         hooks: Hooks | None = None,
@@ -48,23 +49,39 @@ class OnlineSession:
         background: bool = True,
     ) -> None:
         """``call_reset()`` starts a reset request (a future, or None: no service);
-        ``hooks``: the node's outputs and log."""
+        ``hooks``: the node's outputs and log. ``wall`` times silence, resets and the loop:
+        the wall clock, or the ROS clock in free-running sim time (``sim_time``). ValueError
+        for a drive the task cannot have."""
         self.cfg, self.s, self.lockstep, self.wall = cfg, settings, lockstep, wall
         self.hooks = h = hooks or Hooks()
         self.task = cfg.make_task()
+        if settings.drive == DIFFERENTIAL and cfg.task.kind != "maze":
+            raise ValueError(
+                f"drive: differential cannot drive task kind {cfg.task.kind!r}: its actions "
+                "move in any planar direction at once (use drive: holonomic)"
+            )
         self.period = 1.0 / settings.control_rate
         self.gate = InputGate(
-            settings.frame_id, self.task.reject, settings.stale_after, settings.max_future
-        )
+            settings.frame_id, self.task.reject, settings.stale_after, settings.max_future,
+            settings.max_pose_std,
+        )  # fmt: skip
         self.trainer = open_trainer(
             cfg, self.task, settings, background=background, on_error=h.error, info=h.info
         )
         self.trainer.on_trial_end.append(self._trial_ended)  # before the cycle's own hook
         self.trials = TrialCycle(self.trainer, settings, call_reset, cancel_reset,
                                  self._world_reset, h, wall)  # fmt: skip
-        self.stats = LoopStats(lockstep)
+        self.stats = LoopStats(lockstep, clock=wall) if sim_time else LoopStats(lockstep)
         self.step_m = self.task.params.step * self.task.params.unit  # one move, in metres
-        lim = MoveLimits.of(settings, self.step_m, self.period)
+        # a scanner on `range` (subscribed by the node): mobile tasks with a stop_distance
+        self.scanning = settings.stop_distance > 0.0 and cfg.task.kind == "maze"
+        if settings.move_target == "lattice" and cfg.task.kind != "maze":
+            raise ValueError(
+                f"move_target: lattice needs the compass actions of a maze task, not task kind "
+                f"{cfg.task.kind!r} (use step or auto)"
+            )
+        self.anchor: Any = None  # the trial's first pose: its moves end on its lattice
+        lim = MoveLimits.of(settings, self.step_m, self.period, self._lattice())
         self.motion = Motion(lim, self.task.directions, h.decision)
         self.active = False
         self.latest: dict[str, Any] = {}  # the last accepted value of each input
@@ -89,16 +106,16 @@ class OnlineSession:
         return self.trainer.agent
 
     # -- inputs and ticks -----------------------------------------------------------------------
-    def on_input(
-        self, name: str, frame: str, value: Any, stamp: float, now: float
-    ) -> tuple[float, float] | None:
+    def on_input(self, name: str, frame: str, value: Any, stamp: float, now: float) -> Cmd | None:
         """One message. Returns the velocity to command now when it is a lock-step tick."""
         if not self.gate.check(name, frame, value, stamp, now):
             return None
         self.latest[name] = value
         self.heard[name] = self.wall()
-        self.stats.heard()
         needs, stamps = self.task.needs, self.gate.stamp
+        if name not in needs:  # the scan: read by the running move, never a tick
+            return None
+        self.stats.heard()
         if not all(k in self.latest and stamps.get(k) == stamp for k in needs):
             return None
         self.seq += 1
@@ -120,7 +137,7 @@ class OnlineSession:
             return None
         return v
 
-    def reset_answered(self, fut: Any) -> tuple[tuple[float, float], float] | None:
+    def reset_answered(self, fut: Any) -> tuple[Cmd, float] | None:
         """The reset service answered; in lock-step, the (velocity, stamp) answering the
         period that waited for it (None: nothing to publish)."""
         self.trials.reset_answered(fut)
@@ -131,7 +148,7 @@ class OnlineSession:
         self.answered = self.wall()
         return v, stamp
 
-    def tick(self, now: float) -> tuple[float, float] | None:
+    def tick(self, now: float) -> Cmd | None:
         """A real-time control tick (None while inactive: nothing is published)."""
         if not self.active:
             return None
@@ -168,7 +185,21 @@ class OnlineSession:
         self.motion.stop()
         return True
 
-    def _step(self, now: float) -> tuple[float, float]:
+    def _lattice(self) -> bool:
+        mt = self.s.move_target
+        return mt == "lattice" or (mt == "auto" and self.cfg.task.kind == "maze")
+
+    def scan(self) -> Any:
+        """The scan a move may read now, or None: lock-step, that of this period's
+        observation; else one heard within ``input_timeout``."""
+        sc = self.latest.get("range")
+        if sc is None or self.s.stop_distance <= 0.0:
+            return None
+        if self.lockstep:
+            return sc if self.gate.stamp.get("range") == self.gate.stamp.get("pose") else None
+        return sc if self.wall() - self.heard["range"] <= self.s.input_timeout else None
+
+    def _step(self, now: float) -> Cmd:
         """A control tick: the running move goes on, or ends and the learner decides (one Fig. 3
         step on the latest observation), or a trial starts; the velocity to command."""
         tr, mo = self.trainer, self.motion
@@ -179,7 +210,7 @@ class OnlineSession:
                 if mo.move is None:  # no move while running: never expected; stand still
                     return mo.stop()
                 pose, wrench = self.latest["pose"], self.latest.get("wrench")
-                out = mo.move.observe(pose, self.obs_t, wrench) if fresh else None
+                out = mo.move.observe(pose, self.obs_t, wrench, self.scan()) if fresh else None
                 out = out or mo.move.timed_out(now)
                 self.stepped_seq = self.seq
                 if out is None:
@@ -208,30 +239,41 @@ class OnlineSession:
             return self.last_tick > self.reset_mark
         return self.seq > self.need_seq and not self.trainer.saver.busy
 
-    def _decide(self, outcome: str | None, now: float) -> tuple[float, float]:
+    def _decide(self, outcome: str | None, now: float) -> Cmd:
         """The learner takes the ended move's outcome (None: a trial starts) with the latest
-        observation and gives the next action, whose move starts here."""
-        trial = self.agent.trial + 1
-        try:
-            blocked = None if outcome is None else outcome != REACHED
-            u = self.trainer.observe({k: self.latest[k] for k in self.task.needs}, blocked)
-        except ValueError as e:  # the learner refused the state: a rejection, not a fault
-            self.gate.rejected["learner"] += 1
-            self.hooks.warn(f"state refused: {e}")
-            return self.motion.hold(outcome)
-        except Exception:  # a fault (the node counts it): stand still, retry on the next pose
-            self.motion.hold(outcome)
-            raise
-        self.stepped_seq = self.seq
-        if outcome is not None:
-            self.motion.ended(outcome, now, trial)
-        if u < 0:
-            return self.motion.stop()
-        return self.motion.start(u, self.latest["pose"], self.obs_t)
+        observation and gives the next action, whose move starts here. A move whose path a
+        scan shows blocked ends at once (an obstacle) and the learner decides again on the same
+        observation (within the trial's step limit)."""
+        while True:
+            trial = self.agent.trial + 1
+            try:
+                blocked = None if outcome is None else outcome != REACHED
+                u = self.trainer.observe({k: self.latest[k] for k in self.task.needs}, blocked)
+            except ValueError as e:  # the learner refused the state: a rejection, not a fault
+                self.gate.rejected["learner"] += 1
+                self.hooks.warn(f"state refused: {e}")
+                return self.motion.hold(outcome)
+            except Exception:  # a fault (the node counts it): stand still, retry on the next pose
+                self.motion.hold(outcome)
+                raise
+            self.stepped_seq = self.seq
+            pose = self.latest["pose"]
+            if outcome is not None:
+                self.motion.ended(outcome, now, trial)
+            elif self._lattice():
+                self.anchor = pose  # a trial starts: the lattice of its moves
+            if u < 0:
+                return self.motion.stop()
+            anchor = self.anchor if self._lattice() else None
+            v = self.motion.start(u, pose, self.obs_t, self.scan(), anchor)
+            if v != OBSTACLE:
+                return v
+            outcome = OBSTACLE
 
     # -- lifecycle ------------------------------------------------------------------------------
     def activate(self) -> None:
         self.active = True
+        self.stats.restart()  # no tick falls due while inactive
         self.heard.clear()  # inputs must be heard anew before anything moves
         # lock-step counts silence from activation too: the sim holds its clock and publishes
         # the held period again within idle_republish, so a silence found at once was none,
@@ -271,6 +313,13 @@ class OnlineSession:
         return None
 
     def _changed(self, name: str, value: Any) -> tuple[Any, Any]:
+        if name == "stop_distance" and value > 0.0 and not self.scanning:
+            raise ValueError(
+                "no scan is subscribed (stop_distance was 0 at configure, or the task has no "
+                "range input): cleanup, set it, configure"
+            )
+        if name == "move_target" and value == "lattice" and self.cfg.task.kind != "maze":
+            raise ValueError("lattice needs the compass actions of a maze task")
         group, _, key = name.rpartition(".")
         if group == "learner":
             return self.cfg.learner.replace(**{key: value}), self.s
@@ -298,10 +347,10 @@ class OnlineSession:
             tr.save_every = value
         elif name == "reset_timeout":
             self.trials.resets.timeout = value
-        elif name in ("stale_after", "max_future"):
+        elif name in ("stale_after", "max_future", "max_pose_std"):
             setattr(self.gate, name, value)
         elif name in MOTION_SETTINGS:  # the running move too: max_speed clamps at once
-            self.motion.set_limits(MoveLimits.of(self.s, self.step_m, self.period))
+            self.motion.set_limits(MoveLimits.of(self.s, self.step_m, self.period, self._lattice()))
 
     # -- what /diagnostics shows ----------------------------------------------------------------
     def statuses(self) -> list[Status]:

@@ -6,7 +6,6 @@ into a ``diagnostic_msgs/DiagnosticStatus``. Levels are those of DiagnosticStatu
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 import time
@@ -74,23 +73,57 @@ def percentile_ms(samples: Any, q: float) -> str:
 
 
 class LoopStats:
-    """Control ticks (achieved rate, missed deadlines) and observation-to-command latency, on
-    the wall clock. Lock-step ticks follow the sim, so none is ever missed."""
+    """Control ticks and observation-to-command latency, on the wall clock (the ROS clock in
+    free-running sim time). A tick is missed when it was due and did not run: the ticks due
+    by the elapsed time (one per period since the first tick after activation) minus the ticks
+    run. So a timer that runs steadily at 0.8 of its rate misses a fifth of its ticks, although
+    no single gap is long. Shown per ``/diagnostics`` window (since the last ``status``) and in
+    total; WARN above ``WARN_MISSED`` of a window's ticks, ERROR above ``ERROR_MISSED``.
+    Lock-step ticks follow the sim, so none is ever missed."""
+
+    WARN_MISSED, ERROR_MISSED = 0.01, 0.10
 
     def __init__(self, lockstep: bool, window: int = 2000, clock: Any = time.perf_counter):
         self.lockstep, self.clock = lockstep, clock
-        self.tick_times: deque[float] = deque(maxlen=window)
         self.latencies: deque[float] = deque(maxlen=window)
         self.ticks = 0
-        self.missed = 0
         self.last_input = 0.0
+        self.clock_stopped = False  # free-running sim time: /clock has not moved
+        self.origin: float | None = None  # the first tick since activation
+        self.run_since = 0  # ticks run since then
+        self.missed_before = 0  # missed before the last activation
+        self.last_tick = 0.0
+        self.window: tuple[float, int] | None = None  # (start, ticks run by then)
+
+    def restart(self) -> None:
+        """Activation: ticks fall due again from the next one (nothing is due while
+        inactive)."""
+        self.missed_before = self.missed(self.last_tick)  # as of the last tick run
+        self.origin, self.run_since, self.window = None, 0, None
 
     def tick(self, period: float) -> None:
         w = self.clock()
-        if self.tick_times and not self.lockstep and w - self.tick_times[-1] > 1.5 * period:
-            self.missed += int((w - self.tick_times[-1]) / period - 0.5)
-        self.tick_times.append(w)
+        if self.origin is None:
+            self.origin, self.period = w, period
+            self.window = (w, 0)
+        self.period = period
+        self.run_since += 1
         self.ticks += 1
+        self.last_tick = w
+
+    def due(self, now: float) -> int:
+        """Ticks due since activation by ``now``: the first one at the origin, tick k once half
+        a period past its time (a tick in flight is not missed)."""
+        if self.origin is None:
+            return 0
+        return 1 + max(0, math.floor((now - self.origin) / self.period - 0.5))
+
+    def missed(self, now: float | None = None) -> int:
+        """Ticks missed in total (due and not run)."""
+        if self.lockstep or self.origin is None:
+            return self.missed_before
+        now = self.clock() if now is None else now
+        return self.missed_before + max(0, self.due(now) - self.run_since)
 
     def heard(self) -> None:
         """An input was accepted (latency is measured from the last one)."""
@@ -102,17 +135,39 @@ class LoopStats:
             self.latencies.append(self.clock() - self.last_input)
 
     def status(self, target_rate: float) -> Status:
-        periods = [b - a for a, b in itertools.pairwise(self.tick_times)]
-        rate = 1.0 / (sum(periods) / len(periods)) if periods else 0.0
+        """The window since the last call: the achieved rate, the share of due ticks missed."""
+        now = self.clock()
+        rate = share = 0.0
+        missed_w = 0
+        if self.window is not None and self.origin is not None:
+            start, run0 = self.window
+            ran = self.run_since - run0
+            span = now - start
+            if span > 0.0:
+                rate = ran / span
+                due = self.due(now) - (self.due(start) if start > self.origin else 0)
+                missed_w = max(0, due - ran)
+                share = missed_w / due if due > 0 else 0.0
+            self.window = (now, self.run_since)
+        level = OK
+        if not self.lockstep:
+            level = ERROR if share > self.ERROR_MISSED else WARN if share > self.WARN_MISSED else OK
+        msg = f"{rate:.1f} Hz, {100 * share:.1f} % of ticks missed"
+        if self.lockstep:
+            msg = "lock-step: a tick per period of the sim"
+        if self.clock_stopped:
+            level, msg = WARN, "the sim clock (/clock) has stopped: robot stopped"
         return Status(
             "control loop",
-            OK if not self.missed or self.lockstep else WARN,
-            f"{rate:.1f} Hz",
+            level,
+            msg,
             {
                 "target_rate": target_rate,
                 "achieved_rate": f"{rate:.2f}",
                 "ticks": self.ticks,
-                "missed_ticks": self.missed,
+                "missed_ticks": self.missed(now),
+                "missed_in_window": missed_w,
+                "missed_share": f"{share:.4f}",
                 "latency_p50_ms": percentile_ms(self.latencies, 50),
                 "latency_p99_ms": percentile_ms(self.latencies, 99),
             },

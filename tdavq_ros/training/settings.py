@@ -17,7 +17,11 @@ from tdavq_ros.core.schema import build, check, setting
 RESET_MODES = ("service", "operator", "none")
 #: rclpy executors a node can spin on (nodes/ros_io.make_executor)
 EXECUTORS = ("events", "single")
-POSE_TYPES = ("pose", "odometry")
+POSE_TYPES = ("pose", "odometry", "pose_with_covariance")
+MOVE_TARGETS = ("auto", "lattice", "step")
+#: how the base takes a velocity (training/motion.py): any planar direction, or linear.x and
+#: angular.z only (turn in place, then drive)
+DRIVES = ("holonomic", "differential")
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,12 @@ class PlannerSettings:
     autostart: bool = setting(
         True, "configure and activate at start (false: wait for a lifecycle manager)"
     )
+    lockstep: bool = setting(
+        False, "lock-step with the project's sim (mode: lockstep): one control tick per "
+        "period's observation, the sim waiting for each answer; needs use_sim_time. With "
+        "use_sim_time alone (Gazebo, the sim's mode: freerun) the timers and timeouts run on "
+        "the ROS clock at control_rate of simulated time",
+    )  # fmt: skip
     executor: str = setting(
         "events", "events (rclpy's EventsExecutor: dispatch in C++) or single (rclpy's "
         "SingleThreadedExecutor)", choices=EXECUTORS, cli="--executor",
@@ -62,6 +72,13 @@ class PlannerSettings:
         0.0, "m/s^2: the command ramps towards each move's velocity at this rate (0 = at once); "
         "stops are never ramped", ge=0.0, le=1e6, runtime=True,
     )  # fmt: skip
+    move_target: str = setting(
+        "auto", "where a move ends: step (one task step from where it began), lattice (the "
+        "point of the lattice of task steps anchored at the trial's first pose nearest to one "
+        "step on, so a base that coasts past or stops short does not drift off it; compass "
+        "tasks) or auto (lattice on a maze, step on the peg). The ideal sim moves whole steps: "
+        "the same moves either way", choices=MOVE_TARGETS, runtime=True,
+    )  # fmt: skip
     reach: float = setting(
         0.9, "a move is complete (reached) once the robot has gone this fraction of a task "
         "step along its direction", gt=0.0, le=1.0, runtime=True,
@@ -84,10 +101,58 @@ class PlannerSettings:
         "at once (peg; 0 = off)", ge=0.0, le=1e6, runtime=True,
     )  # fmt: skip
     stamped: bool = setting(True, "publish geometry_msgs/TwistStamped (false: plain Twist)")
+    # -- a differential or skid-steer base (drive: differential; names as Nav2's Regulated
+    # Pure Pursuit controller has them) -------------------------------------------------------
+    drive: str = setting(
+        "holonomic", "holonomic: commands are a planar velocity (linear.x, linear.y) in frame_id "
+        "along the action's direction; differential: linear.x and angular.z only, in base_frame "
+        "(each move turns in place towards the action's heading, then drives; mazes only)",
+        choices=DRIVES,
+    )  # fmt: skip
+    base_frame: str = setting(
+        "base_link", "drive: differential: the frame of the commands (TwistStamped's header)"
+    )
+    rotate_to_heading_angular_vel: float = setting(
+        1.8, "rad/s: drive: differential: the turn in place's angular speed, and the most "
+        "angular.z any command carries (Nav2 RPP's name and default)", gt=0.0, le=100.0,
+        runtime=True,
+    )  # fmt: skip
+    max_angular_accel: float = setting(
+        3.2, "rad/s^2: drive: differential: angular.z ramps at most this fast, and a turn slows "
+        "down so as to stop at the heading (0 = at once; Nav2 RPP's name and default)",
+        ge=0.0, le=1e6, runtime=True,
+    )  # fmt: skip
+    rotate_to_heading_min_angle: float = setting(
+        0.1, "rad: drive: differential: a move turns in place while its heading error exceeds "
+        "this, then drives with a heading correction (Nav2 RPP's name; its default 0.785 suits "
+        "a path, a one-step move needs less)", gt=0.0, le=3.1416, runtime=True,
+    )  # fmt: skip
+    allow_reversing: bool = setting(
+        False, "drive: differential: a move whose heading lies behind the robot (more than 90 "
+        "degrees off) drives backwards instead of turning round (Nav2 RPP's name)",
+        runtime=True,
+    )  # fmt: skip
+    # -- stopping before a wall (a scanner on `range`) -----------------------------------------
+    stop_distance: float = setting(
+        0.0, "m: with a sensor_msgs/LaserScan on `range`, a move ends as blocked (an obstacle, "
+        "the task's bump) when a return in its path is this close to the scanner; the robot's "
+        "radius included (0 = off: no scan is subscribed, a bump is a stall against the wall)",
+        ge=0.0, le=100.0, runtime=True,
+    )  # fmt: skip
+    robot_radius: float = setting(
+        0.15, "m: a scan return counts as in a move's path when it lies within this of the "
+        "line of travel (Nav2 costmap's name)", ge=0.0, le=100.0, runtime=True,
+    )  # fmt: skip
     # -- inputs -------------------------------------------------------------------------------
     pose_type: str = setting(
         "pose", "pose: geometry_msgs/PoseStamped on `pose`; odometry: nav_msgs/Odometry on "
-        "`pose` (remap it to your base's odom topic)", choices=POSE_TYPES,
+        "`pose` (remap it to your base's odom topic); pose_with_covariance: "
+        "geometry_msgs/PoseWithCovarianceStamped (AMCL's amcl_pose)", choices=POSE_TYPES,
+    )  # fmt: skip
+    max_pose_std: float = setting(
+        0.0, "m: pose_type: pose_with_covariance: a pose whose position standard deviation "
+        "(the larger axis of its x-y covariance) exceeds this is rejected as uncertain: a "
+        "robot that is lost is not a state (0 = off)", ge=0.0, le=1e6, runtime=True,
     )  # fmt: skip
     frame_id: str = setting("map", "frame the pose/wrench must be in (others are rejected)")
     input_depth: int = setting(
@@ -95,8 +160,9 @@ class PlannerSettings:
         "/diagnostics counts what arrives)", ge=1, le=10000,
     )  # fmt: skip
     input_timeout: float = setting(
-        1.0, "s (wall clock) of silence on a needed input before stopping (the running trial "
-        "is aborted; lock-step: counted from the planner's last answer)", ge=0.001, le=3600.0,
+        1.0, "s of silence on a needed input before stopping (the running trial is aborted; "
+        "wall clock, or sim time with use_sim_time and no lockstep; lock-step: counted from "
+        "the planner's last answer)", ge=0.001, le=3600.0,
         runtime=True,
     )  # fmt: skip
     stale_after: float = setting(
@@ -115,7 +181,8 @@ class PlannerSettings:
     )  # fmt: skip
     reset_service: str = setting("/tdavq_sim/reset", "std_srvs/Trigger called between trials")
     reset_timeout: float = setting(
-        5.0, "s to wait for the reset service's answer before retrying (with back-off)",
+        5.0, "s to wait for the reset service's answer before retrying (with back-off; sim "
+        "time with use_sim_time and no lockstep)",
         ge=0.01, le=3600.0, runtime=True,
     )  # fmt: skip
     # -- what is kept -------------------------------------------------------------------------

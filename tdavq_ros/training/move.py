@@ -1,0 +1,286 @@
+"""A move's pieces (ROS-free): its limits resolved from the settings, the running fit of its
+stall window, the lattice it ends on, the holonomic move itself and the command ramps.
+``motion.py`` says what a move is and holds the running one; ``differential.py`` is the move of
+a base that turns in place."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from .settings import DRIVES
+
+HOLONOMIC, DIFFERENTIAL = DRIVES
+REACHED, BLOCKED, TIMEOUT = "reached", "blocked", "timeout"
+TURN_BLOCKED, OBSTACLE = "turn_blocked", "obstacle"
+#: every outcome; its index is its code in ``~/decision``
+OUTCOMES = (REACHED, BLOCKED, TIMEOUT, TURN_BLOCKED, OBSTACLE)
+#: the planner settings a move's limits are made of
+MOTION_SETTINGS = ("speed", "max_speed", "accel", "reach", "min_progress", "stall_time",
+                   "step_timeout", "contact_force", "rotate_to_heading_angular_vel",
+                   "max_angular_accel", "rotate_to_heading_min_angle", "allow_reversing",
+                   "stop_distance", "robot_radius", "move_target")  # fmt: skip
+#: "stall_time: 0" and "step_timeout: 0" mean these many move times (one step at the speed;
+#: a differential turn's window: quarter turns at the turn's speed)
+AUTO_STALL_MOVES, AUTO_TIMEOUT_MOVES = 3.0, 10.0
+QUARTER = math.pi / 2
+_EPS = 1e-9
+
+Cmd = tuple[float, float, float]
+STOP: Cmd = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class MoveLimits:
+    """What a move needs from the settings, resolved to SI (step in m, speed in m/s, angles in
+    rad)."""
+
+    step: float
+    speed: float
+    accel: float
+    reach: float
+    min_progress: float
+    stall_time: float
+    step_timeout: float
+    contact_force: float
+    drive: str = HOLONOMIC
+    angular_speed: float = 1.8
+    angular_accel: float = 0.0
+    min_angle: float = 0.1
+    reverse: bool = False  # allow_reversing
+    turn_stall_time: float = 0.0
+    stop_at: float = 0.0  # stop_distance
+    radius: float = 0.0  # robot_radius
+    period: float = 0.1
+    back_up: bool = False
+
+    @classmethod
+    def of(cls, s: Any, step_m: float, period: float, lattice: bool = False) -> MoveLimits:
+        """From ``PlannerSettings`` ``s``, a task step of ``step_m`` metres and the control
+        period: ``speed`` 0 is one step per period, clamped by ``max_speed``; the automatic
+        ``stall_time`` and ``step_timeout`` are multiples of the move time at that speed (a
+        differential turn's window: of a quarter turn's time; its timeout: plus a half turn).
+        ``lattice``: moves go between lattice points, so a blocked one backs up to its start."""
+        speed = s.speed or step_m / period
+        if s.max_speed > 0.0:
+            speed = min(speed, s.max_speed)
+        move_time = step_m / speed
+        w = s.rotate_to_heading_angular_vel
+        turning = s.drive == DIFFERENTIAL
+        return cls(
+            step=step_m,
+            speed=speed,
+            accel=s.accel,
+            reach=s.reach,
+            min_progress=s.min_progress,
+            stall_time=s.stall_time or AUTO_STALL_MOVES * move_time,
+            step_timeout=s.step_timeout
+            or AUTO_TIMEOUT_MOVES * move_time + (math.pi / w if turning else 0.0),
+            contact_force=s.contact_force,
+            drive=s.drive,
+            angular_speed=w,
+            angular_accel=s.max_angular_accel,
+            min_angle=s.rotate_to_heading_min_angle,
+            reverse=s.allow_reversing,
+            turn_stall_time=s.stall_time or AUTO_STALL_MOVES * QUARTER / w,
+            stop_at=s.stop_distance,
+            radius=s.robot_radius,
+            period=period,
+            back_up=lattice,
+        )
+
+
+class Fit:
+    """Least-squares slopes over a sliding window of samples ``(t, v1, ...)`` of ``channels``
+    values each: running sums, so constant work per sample however many a window holds."""
+
+    def __init__(self, channels: int) -> None:
+        self.win: deque[tuple[float, ...]] = deque()
+        self.n = self.st = self.stt = 0.0
+        self.sv = [0.0] * channels
+        self.stv = [0.0] * channels
+
+    def add(self, t: float, *values: float) -> None:
+        self.win.append((t, *values))
+        self.n += 1.0
+        self.st += t
+        self.stt += t * t
+        for i, v in enumerate(values):
+            self.sv[i] += v
+            self.stv[i] += t * v
+
+    def trim(self, since: float) -> None:
+        """Drop the samples older than ``since``."""
+        while self.win and self.win[0][0] < since - _EPS:
+            t, *values = self.win.popleft()
+            self.n -= 1.0
+            self.st -= t
+            self.stt -= t * t
+            for i, v in enumerate(values):
+                self.sv[i] -= v
+                self.stv[i] -= t * v
+
+    def slopes(self) -> list[float] | None:
+        """Each value's slope per unit of t; None with fewer than two distinct times."""
+        n, st, stt = self.n, self.st, self.stt
+        den = n * stt - st * st
+        if n < 2 or den <= _EPS * max(stt, 1.0) * n:
+            return None
+        return [(n * stv - st * sv) / den for sv, stv in zip(self.sv, self.stv)]
+
+
+def lattice_target(
+    pose: Any, direction: tuple[float, float], step: float, anchor: Any
+) -> tuple[float, float]:
+    """Where a move of one ``step`` along ``direction`` from ``pose`` should end on the lattice
+    of steps anchored at ``anchor`` (the trial's first pose): the lattice point nearest to
+    one step on (so a move that began past or short of a lattice point ends on one)."""
+    ax, ay = float(anchor[0]), float(anchor[1])
+    x = float(pose[0]) + step * direction[0] - ax
+    y = float(pose[1]) + step * direction[1] - ay
+    return ax + step * round(x / step), ay + step * round(y / step)
+
+
+class Move:
+    """One action's motion primitive on a holonomic base, from the pose where it was decided,
+    to one step along its direction, or to ``target`` (``lattice_target``). With ``back_up``
+    (lattice moves) a move that ends blocked, timed out or at an obstacle away from its start
+    first backs up to it (within what ``reach`` leaves of a step, or until another
+    ``step_timeout``): on a lattice a blocked move leaves the robot where it was, as on the
+    ideal sim, not wherever the wall stopped it."""
+
+    turning = False  # a differential move's turn in place is running
+    backing = False  # a blocked move backs up to its start
+
+    def __init__(
+        self, action: int, direction: tuple[float, float], pose: Any, t: float, lim: MoveLimits,
+        target: tuple[float, float] | None = None,
+    ) -> None:  # fmt: skip
+        self.action, self.lim = action, lim
+        self.dx, self.dy = direction
+        self.x0, self.y0 = float(pose[0]), float(pose[1])
+        self.x, self.y = self.x0, self.y0  # the latest position
+        self.target_xy = target
+        # steps beyond one that the target lies along the direction (0 for one step on)
+        self.extra = 0.0
+        if target is not None:
+            ex, ey = target[0] - self.x0, target[1] - self.y0
+            self.extra = (ex * self.dx + ey * self.dy) / lim.step - 1.0
+        self.yaw = float(pose[2]) if len(pose) > 2 else 0.0  # the latest heading (rad)
+        self.t0 = self.t_drive = t  # t_drive: when the drive phase began (after any turn)
+        self.progress = 0.0  # steps along the direction, at the last pose
+        # poses of the stall window (times relative to t0, positions to the start)
+        self._fit = Fit(2)
+        self._fit.add(0.0, 0.0, 0.0)
+
+    def speed(self) -> float | None:
+        """The least-squares speed (m/s) over the window's poses; None with fewer than two."""
+        v = self._fit.slopes()
+        return None if v is None else math.hypot(v[0], v[1])
+
+    def travel(self) -> float:
+        """The direction of travel (rad, the pose's frame)."""
+        return math.atan2(self.dy, self.dx)
+
+    def observe(self, pose: Any, t: float, wrench: Any = None, scan: Any = None) -> str | None:
+        """A new pose (and wrench, and scan) at time ``t``: the outcome when the move ends,
+        else None."""
+        if len(pose) > 2:
+            self.yaw = float(pose[2])
+        if self.backing:
+            self.x, self.y = float(pose[0]), float(pose[1])
+            return self.result if self.home() else self.timed_out(t)
+        return self._end(self._drive(pose, t, wrench, scan), t)
+
+    def home(self) -> bool:
+        """Back at the start (within what ``reach`` leaves of a step)."""
+        lim = self.lim
+        return math.hypot(self.x - self.x0, self.y - self.y0) <= (1.0 - lim.reach) * lim.step
+
+    def _end(self, out: str | None, t: float) -> str | None:
+        """A drive phase's outcome, unless it must back up first (``back_up``: a blocked kind
+        of outcome away from the start)."""
+        if out is None or out == REACHED or not self.lim.back_up or self.home():
+            return out
+        self.backing, self.result, self.t_back = True, out, t
+        return None
+
+    def _drive(self, pose: Any, t: float, wrench: Any, scan: Any) -> str | None:
+        """The drive phase's rules (both drives): reached, contact, obstacle, stall, timeout."""
+        lim = self.lim
+        self.x, self.y = float(pose[0]), float(pose[1])
+        x, y = self.x - self.x0, self.y - self.y0
+        rel = t - self.t0
+        self.progress = (x * self.dx + y * self.dy) / lim.step
+        if self.progress >= lim.reach + self.extra:
+            return REACHED
+        if lim.contact_force > 0.0 and wrench is not None:
+            against = -(float(wrench[0]) * self.dx + float(wrench[1]) * self.dy)
+            if against > lim.contact_force:
+                return BLOCKED
+        if self.obstructed(scan):
+            return OBSTACLE
+        self._fit.add(rel, x, y)
+        self._fit.trim(rel - lim.stall_time)
+        if t - self.t_drive >= lim.stall_time * (1.0 - _EPS):
+            v = self.speed()
+            if v is not None and v * lim.stall_time < lim.min_progress * lim.step:
+                return BLOCKED
+        return self.timed_out(t)
+
+    def obstructed(self, scan: Any) -> bool:
+        """A scan return in the path of travel within ``stop_distance`` (off without a scan)."""
+        lim = self.lim
+        if scan is None or lim.stop_at <= 0.0:
+            return False
+        return scan.ahead(self.travel() - self.yaw, lim.radius) <= lim.stop_at
+
+    def timed_out(self, t: float) -> str | None:
+        """TIMEOUT once ``step_timeout`` has passed (checked on ticks without a pose too); a
+        back-up's outcome once it has backed up for ``step_timeout``."""
+        lim = self.lim
+        if self.backing:
+            return self.result if t - self.t_back >= lim.step_timeout * (1.0 - _EPS) else None
+        if t - self.t0 >= lim.step_timeout * (1.0 - _EPS):
+            return self._end(TIMEOUT, t)
+        return None
+
+    def target(self) -> Cmd:
+        """The velocity this move commands now (m/s): its direction at the speed, or towards
+        its target (backing up: its start) from where the robot is."""
+        v = self.lim.speed
+        if self.backing:
+            ex, ey = self.x0 - self.x, self.y0 - self.y
+            n = math.hypot(ex, ey)
+            return (ex * v / n, ey * v / n, 0.0) if n > _EPS else STOP
+        if self.target_xy is None:
+            return self.dx * v, self.dy * v, 0.0
+        ex, ey = self.target_xy[0] - self.x, self.target_xy[1] - self.y
+        n = math.hypot(ex, ey)
+        if n <= _EPS:
+            return self.dx * v, self.dy * v, 0.0
+        return ex * v / n, ey * v / n, 0.0
+
+
+def ramped(
+    target: tuple[float, float], last: tuple[float, float], dt: float, accel: float
+) -> tuple[float, float]:
+    """``target``, reached from the ``last`` command at most ``accel`` m/s^2 over ``dt`` s
+    (``accel`` 0: at once)."""
+    if accel <= 0.0:
+        return target
+    ex, ey = target[0] - last[0], target[1] - last[1]
+    gap, room = math.hypot(ex, ey), accel * max(dt, 0.0)
+    if gap <= room:
+        return target
+    return last[0] + ex * room / gap, last[1] + ey * room / gap
+
+
+def ramped_turn(target: float, last: float, dt: float, accel: float) -> float:
+    """An angular rate ``target`` reached from ``last`` at most ``accel`` rad/s^2 over ``dt``."""
+    if accel <= 0.0:
+        return target
+    room = accel * max(dt, 0.0)
+    return min(max(target, last - room), last + room)

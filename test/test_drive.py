@@ -1,0 +1,359 @@
+"""Moves on a differential base (turn in place, then drive) and the stop before a wall, against a
+unicycle integrated here and scans built by hand (no ROS): what each phase commands, how each
+ends, and what the learner is told."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from tdavq_ros.training.differential import DiffMove, wrap
+from tdavq_ros.training.motion import (
+    BLOCKED,
+    OBSTACLE,
+    REACHED,
+    STOP,
+    TIMEOUT,
+    TURN_BLOCKED,
+    Motion,
+    Move,
+    MoveLimits,
+)
+from tdavq_ros.training.scan import Scan
+from tdavq_ros.training.settings import PlannerSettings
+
+STEP, T = 0.5, 0.02  # a task step of 0.5 m, a 50 Hz control period
+COMPASS = [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0)]  # N, E, S, W
+
+
+def limits(**kw) -> MoveLimits:
+    base = {"drive": "differential", "speed": 0.5}
+    return MoveLimits.of(PlannerSettings(**{**base, **kw}), STEP, T)
+
+
+class Unicycle:
+    """A base that follows (linear.x, angular.z) with a first-order lag ``tau`` on both, in
+    substeps; ``turns`` False: wedged, it cannot turn; ``wall_x``: a wall that stops it."""
+
+    def __init__(self, x=0.0, y=0.0, yaw=0.0, tau=0.0, turns=True, wall_x=None):
+        self.x, self.y, self.yaw = x, y, yaw
+        self.v = self.w = 0.0
+        self.tau, self.turns, self.wall_x = tau, turns, wall_x
+        self.sideways = 0.0  # the largest |linear.y| it was ever sent
+
+    def step(self, cmd, dt, n=20):
+        self.sideways = max(self.sideways, abs(cmd[1]))
+        h = dt / n
+        k = 1.0 - math.exp(-h / self.tau) if self.tau else 1.0
+        for _ in range(n):
+            self.v += (cmd[0] - self.v) * k
+            self.w += (cmd[2] - self.w) * k
+            if self.turns:
+                self.yaw = wrap(self.yaw + self.w * h)
+            x = self.x + self.v * math.cos(self.yaw) * h
+            if self.wall_x is None or x <= self.wall_x:  # a wall stops it (no sliding)
+                self.x = x
+                self.y += self.v * math.sin(self.yaw) * h
+
+    def pose(self):
+        return np.array([self.x, self.y, self.yaw])
+
+
+def drive(motion: Motion, robot: Unicycle, action: int, t0: float = 1.0, ticks: int = 2000,
+          scan=None):  # fmt: skip
+    """Start ``action``'s move where the robot is and tick it until it ends: (outcome, time,
+    commands)."""
+    v = motion.start(action, robot.pose(), t0, scan)
+    cmds = [v]
+    t = t0
+    for _ in range(ticks):
+        robot.step(v, T)
+        t += T
+        out = motion.move.observe(robot.pose(), t, None, scan)
+        if out is not None:
+            return out, t, cmds
+        v = motion.command(t)
+        cmds.append(v)
+    return None, t, cmds
+
+
+def test_a_move_turns_in_place_towards_the_heading_then_drives_along_it():
+    """East-facing, told to go north: angular.z only until the heading is within
+    rotate_to_heading_min_angle, then forward speed with a correction; never linear.y; it ends
+    reached at 0.9 of a step north, close to the line it was sent along."""
+    lim = limits()
+    m, robot = Motion(lim, COMPASS), Unicycle(1.0, 1.0, 0.0)
+    out, t, cmds = drive(m, robot, 0)
+    assert out == REACHED
+    assert robot.sideways == 0.0
+    turn = [c for c in cmds if c[0] == 0.0]
+    assert turn and all(c[2] > 0 for c in turn)  # towards the left: the shorter way
+    first_drive = len(turn)
+    assert all(c[0] == pytest.approx(0.5) for c in cmds[first_drive:])
+    assert cmds[:first_drive] == turn  # the turn comes first, then only the drive
+    assert max(abs(c[2]) for c in cmds) <= lim.angular_speed + 1e-12
+    assert robot.y - 1.0 == pytest.approx(0.9 * STEP, abs=0.5 * T)  # stopped at reach
+    assert abs(robot.x - 1.0) < 0.02  # on the line
+    d = m.move
+    # the turn's time: a quarter turn at up to 1.8 rad/s, slowing down to stop at the heading
+    assert d.t_drive - d.t0 == pytest.approx(first_drive * T)
+    assert math.pi / 2 / 1.8 < d.t_drive - d.t0 < 2.0
+
+
+def test_a_heading_within_the_min_angle_drives_at_once_and_steers_back_to_its_line():
+    """0.08 rad off north (below 0.1): no turn; pure pursuit steers the base back towards the
+    line through its start, so it ends beside that line by less than the heading error alone
+    would have put it (0.08 * 0.45 m = 3.6 cm)."""
+    m, robot = Motion(limits(), COMPASS), Unicycle(1.0, 1.0, math.pi / 2 + 0.08)
+    out, t, cmds = drive(m, robot, 0)
+    assert out == REACHED and cmds[0][0] == pytest.approx(0.5)
+    assert m.move.t_drive == m.move.t0  # no turn
+    assert cmds[0][2] < 0  # heading west of north: steer right
+    assert abs(robot.x - 1.0) < 0.02
+
+
+@pytest.mark.parametrize("reversing, want_turn", [(False, True), (True, False)])
+def test_a_heading_behind_is_driven_backwards_with_allow_reversing(reversing, want_turn):
+    """Facing east, told to go west: a half turn, or (allow_reversing) none and a negative
+    linear.x; either way it ends reached 0.9 of a step west."""
+    m = Motion(limits(allow_reversing=reversing), COMPASS)
+    robot = Unicycle(2.0, 1.0, 0.0)
+    out, t, cmds = drive(m, robot, 3)
+    assert out == REACHED
+    assert (m.move.t_drive > m.move.t0) == want_turn
+    assert robot.x == pytest.approx(2.0 - 0.9 * STEP, abs=0.02)
+    speeds = {round(c[0], 9) for c in cmds} - {0.0}
+    assert speeds == ({-0.5} if reversing else {0.5})
+
+
+def test_a_turn_that_makes_no_progress_ends_turn_blocked_after_its_window():
+    """A wedged base: it never turns; the move ends turn_blocked once the turn's window (3
+    quarter turns at 1.8 rad/s, since stall_time is automatic) has passed, never as a bump."""
+    lim = limits()
+    assert lim.turn_stall_time == pytest.approx(3 * (math.pi / 2) / 1.8)
+    m, robot = Motion(lim, COMPASS), Unicycle(1.0, 1.0, 0.0, turns=False)
+    out, t, _ = drive(m, robot, 0)
+    assert out == TURN_BLOCKED
+    assert t - 1.0 == pytest.approx(lim.turn_stall_time, abs=T + 1e-9)
+
+
+def test_a_slow_turn_is_not_blocked_and_a_drive_into_a_wall_is_blocked_from_its_own_start():
+    """A base with a 0.3 s lag turns slowly but turns: the turn completes (over a second). It
+    then faces a wall it touches: blocked stall_time (3 move times) after the drive began, not
+    after the move began (the turn's poses, which never moved, are not the drive's window)."""
+    lim = limits()
+    m = Motion(lim, COMPASS)
+    robot = Unicycle(1.0, 1.0, math.pi / 2, tau=0.3, wall_x=1.0)
+    out, t, _ = drive(m, robot, 1)  # east: a quarter turn, then the wall
+    assert out == BLOCKED
+    d = m.move
+    assert d.t_drive - d.t0 > 1.0  # it turned, slowly
+    assert t - d.t_drive == pytest.approx(lim.stall_time, abs=T + 1e-9)
+    assert robot.x == 1.0
+
+
+def test_the_timeout_counts_from_the_move_start_and_covers_the_turn():
+    lim = limits()
+    assert lim.step_timeout == pytest.approx(10 * STEP / 0.5 + math.pi / 1.8)
+    m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 5.0, lim)
+    assert m.timed_out(5.0 + lim.step_timeout * (1 - 1e-9) - 1e-6) is None
+    assert m.timed_out(5.0 + lim.step_timeout) == TIMEOUT
+    holo = MoveLimits.of(PlannerSettings(speed=0.5), STEP, T)
+    assert holo.step_timeout == pytest.approx(10 * STEP / 0.5)  # no turn for a holonomic base
+
+
+def test_angular_z_ramps_within_max_angular_accel_and_stops_at_the_heading():
+    """Every change of angular.z is at most max_angular_accel * dt; the turn's rate follows
+    min(1.8, sqrt(2 a |error|), |error| / period), so an ideal base meets the heading without
+    passing it by more than the min angle."""
+    lim = limits(max_angular_accel=3.2)
+    m, robot = Motion(lim, COMPASS), Unicycle(0.0, 0.0, 0.0)
+    out, t, cmds = drive(m, robot, 2)  # south: a quarter turn clockwise
+    assert out == REACHED
+    w = [c[2] for c in cmds]
+    assert abs(w[0]) <= 3.2 * 1.0  # the first: 1 s after the motion's clock began at 0
+    assert max(abs(b - a) for a, b in itertools.pairwise(w)) <= 3.2 * T + 1e-12
+    assert min(w) >= -1.8 - 1e-12
+    assert abs(wrap(robot.yaw + math.pi / 2)) < 0.1
+
+
+def test_a_move_stops_before_a_wall_its_scan_shows_and_starts_none_into_one():
+    """A scan with a wall 0.3 m ahead of a holonomic move: with stop_distance 0.35 the move
+    ends as an obstacle at once (Motion.start says so, nothing is commanded); with 0.2 it moves
+    until the wall is 0.2 m off. A differential move turns first and checks before its first
+    forward command."""
+    wall_east = Scan(-math.pi, math.radians(1), 0.05, 10.0,
+                     [0.3 / math.cos(math.radians(a)) if abs(a) < 60 else math.inf
+                      for a in range(-180, 180)])  # fmt: skip
+    holo = MoveLimits.of(PlannerSettings(stop_distance=0.35, robot_radius=0.15), STEP, T)
+    m = Motion(holo, COMPASS)
+    assert m.start(1, np.array([0.0, 0.0, 0.0]), 1.0, wall_east) == OBSTACLE
+    assert m.start(0, np.array([0.0, 0.0, 0.0]), 1.0, wall_east) != OBSTACLE  # north: clear
+    near = MoveLimits.of(PlannerSettings(speed=0.5, stop_distance=0.2, robot_radius=0.15),
+                         STEP, T)  # fmt: skip
+    m = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, near)
+    scan_at = lambda x: Scan(-0.1, 0.1, 0.05, 10.0, [0.3 - x] * 3)  # noqa: E731
+    for k in range(1, 30):
+        x = 0.01 * k
+        out = m.observe((x, 0.0, 0.0), k * T, None, scan_at(x))
+        if out is not None:
+            break
+    assert out == OBSTACLE and x == pytest.approx(0.1)
+    # the scan turns with the base: facing north, the wall ahead of it is north of it
+    diff = limits(stop_distance=0.35, robot_radius=0.15)
+    dm = Motion(diff, COMPASS)
+    robot = Unicycle(0.0, 0.0, math.pi)  # facing west; the wall is ahead of it once it faces north
+    v = dm.start(0, robot.pose(), 1.0, wall_east)
+    assert v != OBSTACLE and v[0] == 0.0  # it turns first: nothing in a turn's way
+    out, t, cmds = drive(dm, robot, 0, scan=wall_east)
+    assert out == OBSTACLE and all(c[0] == 0.0 for c in cmds)  # never drove
+
+
+@pytest.mark.parametrize("direction", [0.0, 0.5, -1.2, math.pi])
+def test_the_path_ahead_is_the_nearest_return_within_the_radius_of_the_line(direction):
+    """Against a brute force over the beams: valid returns only (REP 117: -inf is an object
+    nearer than range_min, +inf / NaN / out of range no return)."""
+    rng = np.random.default_rng(1)
+    n = 360
+    ranges = rng.uniform(0.05, 3.0, n)
+    ranges[::17] = np.inf
+    ranges[5::23] = np.nan
+    ranges[9::31] = 0.0  # below range_min: a driver's "no return"
+    ranges[3::41] = -np.inf
+    amin, inc, rmin, rmax = -math.pi, 2 * math.pi / n, 0.1, 2.5
+    scan = Scan(amin, inc, rmin, rmax, ranges)
+    best = math.inf
+    for i, r in enumerate(ranges):
+        if r == -np.inf:
+            r = rmin
+        if not (np.isfinite(r) and rmin <= r <= rmax):
+            continue
+        a = amin + i * inc - direction
+        fwd, side = r * math.cos(a), r * math.sin(a)
+        if fwd > 0 and abs(side) <= 0.2:
+            best = min(best, fwd)
+    assert scan.ahead(direction, 0.2) == pytest.approx(best)
+    empty = Scan(0.0, 0.1, 0.1, 2.0, [math.nan] * 10)
+    assert empty.ahead(direction, 0.2) == math.inf and len(empty) == 0
+    garbage = Scan(math.nan, 0.1, 0.1, 2.0, [1.0] * 10)
+    assert garbage.ahead(direction, 5.0) == math.inf
+
+
+def test_motion_commands_are_three_numbers_and_stop_is_zero():
+    m = Motion(limits(), COMPASS)
+    assert m.stop() == STOP == (0.0, 0.0, 0.0)
+    v = m.start(1, np.array([0.0, 0.0, math.pi / 2]), 1.0)  # facing north, told east
+    assert len(v) == 3 and v[0] == 0.0 and v[1] == 0.0 and v[2] < 0
+
+
+# -- lattice moves: to the lattice point one step on, and back to the start when blocked ------
+
+
+def test_a_lattice_target_is_the_lattice_point_nearest_one_step_on():
+    from tdavq_ros.training.motion import lattice_target
+
+    anchor = (0.25, 0.25)  # the trial's first pose; lattice points 0.5 m apart from it
+    assert lattice_target((0.25, 0.25), (0.0, 1.0), 0.5, anchor) == (0.25, 0.75)
+    # coasted 0.15 m past a point, and 0.1 m beside its column: the next point up the column
+    assert lattice_target((0.35, 0.9), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 1.25))
+    # 0.3 m past a point: one step on lies nearer the second point up than the first
+    assert lattice_target((0.25, 0.55), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 1.25))
+    assert lattice_target((0.25, 0.45), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 0.75))
+
+
+class Holonomic:
+    """A base that moves at the commanded planar velocity, lagging by ``tau``; ``wall_y``: a
+    wall that stops it."""
+
+    def __init__(self, x, y, tau=0.0, wall_y=None, stuck=False):
+        self.x, self.y, self.tau, self.wall_y, self.stuck = x, y, tau, wall_y, stuck
+        self.v = [0.0, 0.0]
+
+    def step(self, cmd, dt, n=20):
+        h = dt / n
+        k = 1.0 - math.exp(-h / self.tau) if self.tau else 1.0
+        for _ in range(n):
+            self.v = [self.v[0] + (cmd[0] - self.v[0]) * k, self.v[1] + (cmd[1] - self.v[1]) * k]
+            y = self.y + self.v[1] * h
+            if self.stuck or (self.wall_y is not None and y > self.wall_y):
+                continue
+            self.x, self.y = self.x + self.v[0] * h, y
+
+    def pose(self):
+        return np.array([self.x, self.y, 0.0])
+
+
+def holo_limits(**kw) -> MoveLimits:
+    return MoveLimits.of(PlannerSettings(**{"speed": 0.5, **kw}), STEP, T, lattice=True)
+
+
+def test_a_lattice_move_ends_at_its_target_and_a_blocked_one_backs_up_to_its_start():
+    """Towards a lattice point 0.35 m off (it began past one): reached there, not a step on.
+    Into a wall 0.2 m up: blocked, told only once the base is back within 0.05 m of where the
+    move began, its commands pointing back meanwhile; without lattice moves, at the wall."""
+    lim = holo_limits()
+    anchor = (0.25, 0.25)
+    m, robot = Motion(lim, COMPASS), Holonomic(0.25, 0.4)
+    out, t, _ = drive_with(m, robot, 0, anchor)
+    assert out == REACHED and robot.y == pytest.approx(0.75, abs=0.05 + 0.5 * T)
+    m, robot = Motion(lim, COMPASS), Holonomic(0.25, 0.25, wall_y=0.45)
+    out, t, cmds = drive_with(m, robot, 0, anchor)
+    assert out == BLOCKED and math.hypot(robot.x - 0.25, robot.y - 0.25) <= 0.05
+    assert any(c[1] < 0 for c in cmds)  # it came back south
+    assert m.move.progress == pytest.approx(0.4, abs=0.03)  # how far it got: to the wall
+    plain = Motion(MoveLimits.of(PlannerSettings(speed=0.5), STEP, T), COMPASS)
+    robot = Holonomic(0.25, 0.25, wall_y=0.45)
+    out, t, cmds = drive_with(plain, robot, 0, None)
+    assert out == BLOCKED and robot.y == pytest.approx(0.45, abs=1e-3)
+    # a base that cannot move back either: the outcome after another step_timeout
+    m, robot = Motion(lim, COMPASS), Holonomic(0.25, 0.25, wall_y=0.45)
+    m.start(0, robot.pose(), 1.0, None, anchor)
+    t = 1.0
+    for _ in range(2000):
+        v = m.command(t)
+        robot.step(v, T)
+        t += T
+        if m.move.backing:
+            robot.stuck = True
+        out = m.move.observe(robot.pose(), t)
+        if out is not None:
+            break
+    assert out == BLOCKED and t - m.move.t_back == pytest.approx(lim.step_timeout, abs=T)
+
+
+def test_a_differential_move_backs_up_in_reverse_without_turning():
+    lim = limits()
+    lim = MoveLimits(**{**lim.__dict__, "back_up": True})
+    m = Motion(lim, COMPASS)
+    robot = Unicycle(1.0, 1.0, math.pi / 2, wall_x=None)
+    robot.wall_y = 1.2
+    step = robot.step
+
+    def walled(cmd, dt, n=20):  # a wall 0.2 m north
+        y0 = robot.y
+        step(cmd, dt, n)
+        robot.y = min(robot.y, 1.2) if y0 <= 1.2 else robot.y
+
+    robot.step = walled
+    out, t, cmds = drive(m, robot, 0)
+    assert out == BLOCKED and abs(robot.y - 1.0) <= 0.05
+    backing = [c for c in cmds if c[0] < 0]
+    assert backing and all(c[0] == pytest.approx(-0.5) for c in backing)
+    assert abs(wrap(robot.yaw - math.pi / 2)) < 0.1  # still facing north: no turn
+
+
+def drive_with(motion, robot, action, anchor, t0=1.0, ticks=3000):
+    v = motion.start(action, robot.pose(), t0, None, anchor)
+    cmds, t = [v], t0
+    for _ in range(ticks):
+        robot.step(v, T)
+        t += T
+        out = motion.move.observe(robot.pose(), t)
+        if out is not None:
+            return out, t, cmds
+        v = motion.command(t)
+        cmds.append(v)
+    return None, t, cmds
