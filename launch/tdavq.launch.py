@@ -1,12 +1,20 @@
 """sim + planner for one task: ``ros2 launch tdavq_ros tdavq.launch.py task:=critical_maze``.
 
 Arguments: ``task`` (a file name in share/tdavq_ros/config without .yaml), ``params_file`` (a
-task file of your own instead), ``mode`` (realtime | lockstep: the sim publishes /clock and the
-planner uses sim time), ``rate`` (control rate, Hz, used by both nodes), ``autostart`` (false:
-the planner waits, unconfigured, for a lifecycle manager), ``sim`` (false: no simulator, for a
-real robot's driver), ``pose_topic`` / ``wrench_topic`` / ``cmd_vel_topic`` (the driver's topic
-names the planner's ``pose`` / ``wrench`` / ``cmd_vel`` are remapped to), ``pose_type`` (pose |
-odometry: nav_msgs/Odometry on the pose topic).
+task file of your own instead), ``mode`` (realtime | lockstep: the sim publishes /clock and
+waits for each answer, the planner in lock-step | freerun: the sim publishes /clock and never
+waits, the planner on sim time), ``use_sim_time`` (default: true unless mode is realtime; true
+with ``sim:=false`` for Gazebo), ``rate`` (control rate, Hz, used by both nodes), ``autostart``
+(false: the planner waits, unconfigured, for a lifecycle manager), ``sim`` (false: no simulator,
+for a real robot's driver), ``pose_topic`` / ``wrench_topic`` / ``cmd_vel_topic`` /
+``scan_topic`` (the driver's topic names the planner's ``pose`` / ``wrench`` / ``cmd_vel`` /
+``range`` are remapped to), ``pose_type`` (pose | odometry | pose_with_covariance), ``drive``
+(holonomic | differential: linear.x and angular.z only).
+
+A TurtleBot3 (Gazebo or the robot): ``ros2 launch tdavq_ros tdavq.launch.py task:=open_maze
+sim:=false drive:=differential pose_type:=odometry pose_topic:=/odom cmd_vel_topic:=/cmd_vel
+scan_topic:=/scan`` with ``frame_id: odom`` and ``stop_distance`` in your task file
+(docs/robot.md).
 """
 
 from launch import LaunchDescription
@@ -27,6 +35,7 @@ def generate_launch_description():
     mode = LaunchConfiguration("mode")
     rate = LaunchConfiguration("rate")
     lockstep = PythonExpression(["'", mode, "' == 'lockstep'"])
+    sim_clock = PythonExpression(["'", mode, "' != 'realtime'"])
     default_file = PathJoinSubstitution(
         [FindPackageShare("tdavq_ros"), "config", PythonExpression(["'", task, "' + '.yaml'"])]
     )
@@ -34,6 +43,7 @@ def generate_launch_description():
         ("pose", LaunchConfiguration("pose_topic")),
         ("wrench", LaunchConfiguration("wrench_topic")),
         ("cmd_vel", LaunchConfiguration("cmd_vel_topic")),
+        ("range", LaunchConfiguration("scan_topic")),
     ]
     return LaunchDescription(
         [
@@ -50,8 +60,15 @@ def generate_launch_description():
             DeclareLaunchArgument(
                 "mode",
                 default_value="realtime",
-                choices=["realtime", "lockstep"],
-                description="realtime, or lockstep with /clock from the sim",
+                choices=["realtime", "lockstep", "freerun"],
+                description="realtime; lockstep with /clock from the sim, which waits for each "
+                "answer; or freerun: /clock from the sim, which never waits",
+            ),
+            DeclareLaunchArgument(
+                "use_sim_time",
+                default_value=sim_clock,
+                description="the planner on /clock (default: unless mode is realtime; true "
+                "with sim:=false beside Gazebo)",
             ),
             DeclareLaunchArgument("rate", default_value="10.0", description="control rate (Hz)"),
             DeclareLaunchArgument(
@@ -79,8 +96,18 @@ def generate_launch_description():
             DeclareLaunchArgument(
                 "pose_type",
                 default_value="pose",
-                choices=["pose", "odometry"],
-                description="PoseStamped, or nav_msgs/Odometry on the pose topic",
+                choices=["pose", "odometry", "pose_with_covariance"],
+                description="PoseStamped, nav_msgs/Odometry, or PoseWithCovarianceStamped "
+                "(AMCL's amcl_pose) on the pose topic",
+            ),
+            DeclareLaunchArgument(
+                "scan_topic", default_value="range", description="the driver's LaserScan"
+            ),
+            DeclareLaunchArgument(
+                "drive",
+                default_value="holonomic",
+                choices=["holonomic", "differential"],
+                description="holonomic, or differential: linear.x and angular.z only",
             ),
             Node(
                 package="tdavq_ros",
@@ -100,7 +127,9 @@ def generate_launch_description():
                     params_file,
                     {
                         "task_file": params_file,
-                        "use_sim_time": lockstep,
+                        "use_sim_time": LaunchConfiguration("use_sim_time"),
+                        "lockstep": lockstep,
+                        "drive": LaunchConfiguration("drive"),
                         "control_rate": rate,
                         "autostart": LaunchConfiguration("autostart"),
                         "pose_type": LaunchConfiguration("pose_type"),

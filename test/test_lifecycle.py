@@ -241,3 +241,144 @@ def test_decisions_follow_the_poses_not_the_control_ticks(tmp_path):
         pl.stop()
     assert gap >= 0.6, gap
     assert rate == pytest.approx(50.0, rel=0.15)
+
+
+class PhaseDriver:
+    """A base for the inactive-phase test: integrates its commands at 50 Hz (holonomic:
+    linear.x, linear.y; differential: linear.x along its yaw, angular.z), publishes its pose
+    with the yaw, records every command and every reset call (wall times); its reset answers
+    at once, or (``hold``) only when the test releases it, so a reset can be caught running."""
+
+    def __init__(self, node, differential: bool) -> None:
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from rclpy.callback_groups import ReentrantCallbackGroup
+        from std_srvs.srv import Trigger
+
+        self.node, self.diff = node, differential
+        self.x, self.y, self.yaw = 1.25, 1.25, 0.0
+        self.v = (0.0, 0.0, 0.0)
+        self.cmds: list[tuple[float, float, float, float]] = []  # (wall, vx, vy, wz)
+        self.resets: list[float] = []
+        self.hold = False
+        self.pending: list = []
+        self.quiet = 0.0  # s without a pose after each reset (the planner waits between trials)
+        self.quiet_until = 0.0
+        self.pub = node.create_publisher(PoseStamped, "pose", ros_io.SENSOR_QOS)
+        self._msg = PoseStamped()
+        self._msg.header.frame_id = "map"
+        node.create_subscription(TwistStamped, "cmd_vel", self.on_cmd, ros_io.COMMAND_QOS)
+        node.create_service(Trigger, "/driver/home", self.home,
+                            callback_group=ReentrantCallbackGroup())  # fmt: skip
+        node.create_timer(0.02, self.tick)
+
+    def on_cmd(self, m) -> None:
+        import time
+
+        t = m.twist
+        self.v = (t.linear.x, t.linear.y, t.angular.z)
+        self.cmds.append((time.monotonic(), *self.v))
+
+    async def home(self, req, resp):
+        import time
+
+        from rclpy.task import Future
+
+        self.resets.append(time.monotonic())
+        if self.hold:
+            f = Future()
+            self.pending.append(f)
+            await f
+        self.x, self.y = 1.25, 1.25
+        self.quiet_until = time.monotonic() + self.quiet
+        resp.success = True
+        return resp
+
+    def release(self) -> None:
+        for f in self.pending:
+            f.set_result(None)
+        self.pending = []
+
+    def tick(self) -> None:
+        import time
+
+        dt = 0.02
+        vx, vy, wz = self.v
+        if self.diff:
+            self.yaw = (self.yaw + wz * dt + math.pi) % (2 * math.pi) - math.pi
+            vx, vy = vx * math.cos(self.yaw), vx * math.sin(self.yaw)
+        self.x = min(max(self.x + vx * dt, 0.25), 9.75)
+        self.y = min(max(self.y + vy * dt, 0.25), 9.75)
+        if time.monotonic() < self.quiet_until:
+            return
+        m = self._msg
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.pose.position.x, m.pose.position.y = self.x, self.y
+        m.pose.orientation.z, m.pose.orientation.w = math.sin(self.yaw / 2), math.cos(self.yaw / 2)
+        self.pub.publish(m)
+
+    def moving_since(self, t: float) -> bool:
+        return any(w > t and (abs(vx) + abs(vy) + abs(wz)) > 0 for w, vx, vy, wz in self.cmds)
+
+
+@pytest.mark.parametrize("drive", ["holonomic", "differential"])
+def test_nothing_moves_and_no_reset_is_called_while_inactive_in_any_phase(tmp_path, drive):
+    """Deactivated during a move (which aborts the trial), while a reset is running (it times
+    out while inactive), and between trials (the reset done, the next trial not begun): from
+    the deactivation until the activation's request the base gets no non-zero command and no
+    reset call (a homing routine moves the robot); after activation the reset that was due is
+    called (or retried) and motion resumes."""
+    import time
+
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=8)
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           f"drive:={drive}", "-p", "speed:=2.5", "-p",
+                           "rotate_to_heading_angular_vel:=8.0", "-p", "reset_timeout:=0.5", "-p",
+                           f"save_path:={tmp_path / 'ck.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom, "driver") as (node, ex):
+            drv = PhaseDriver(node, drive == "differential")
+            trials = listen_trials(node)
+
+            def inactive_window(what: str) -> None:
+                """Deactivate, stay inactive 1.5 s, check, activate."""
+                n_resets = len(drv.resets)  # a reset called from here on is one while inactive
+                assert transition(node, ex, Transition.TRANSITION_DEACTIVATE), what
+                since = time.monotonic() + 0.05  # a command already in flight may land
+                spin_for(ex, 1.5)  # a held reset times out (0.5 s): no retry until active
+                assert not drv.moving_since(since), (what, drv.cmds[-5:])
+                assert len(drv.resets) == n_resets, what  # no reset (homing moves the robot)
+                assert transition(node, ex, Transition.TRANSITION_ACTIVATE), what
+
+            # 1. during a move
+            assert spin_until(ex, lambda: drv.moving_since(0.0) and trials, 30), pl.output()
+            t = time.monotonic()
+            assert spin_until(ex, lambda: drv.moving_since(t), 10)
+            n = len(drv.resets)
+            inactive_window("move")
+            assert spin_until(ex, lambda: len(drv.resets) > n, 10)  # the aborted trial's reset
+            t = time.monotonic()
+            assert spin_until(ex, lambda: drv.moving_since(t), 10), "resumed"
+            # 2. while a reset is running
+            drv.hold = True
+            n = len(drv.resets)
+            assert spin_until(ex, lambda: len(drv.resets) > n, 60), pl.output()
+            inactive_window("reset running")
+            assert spin_until(ex, lambda: len(drv.pending) >= 2, 10)  # retried once active
+            drv.hold = False
+            drv.release()
+            t = time.monotonic()
+            assert spin_until(ex, lambda: drv.moving_since(t), 10), "resumed"
+            # 3. between trials: a trial ended, its reset answered, the next not yet begun (the
+            # base sends no pose for 2 s after a reset, so the planner waits for one)
+            drv.quiet = 2.0
+            n = len(drv.resets)
+            assert spin_until(ex, lambda: len(drv.resets) > n, 60), pl.output()
+            spin_for(ex, 0.2)  # the answer is on its way back
+            inactive_window("between trials")
+            drv.quiet = 0.0
+            t = time.monotonic()
+            assert spin_until(ex, lambda: drv.moving_since(t), 10), "resumed"
+    finally:
+        pl.stop()

@@ -197,6 +197,8 @@ def test_lockstep_run_ends_with_the_headless_codebook(tmp_path):
             "-p",
             "use_sim_time:=true",
             "-p",
+            "lockstep:=true",
+            "-p",
             f"max_trials:={trials}",
             "-p",
             "exit_when_done:=true",

@@ -124,7 +124,8 @@ def run_demo(
             procs["planner"] = _start(
                 "tdavq_ros.nodes.planner",
                 ["--params-file", str(path), *common, "-p", "use_sim_time:=true", "-p",
-                 f"max_trials:={trials}", "-p", "exit_when_done:=true", "-p", f"save_path:={ck}",
+                 "lockstep:=true", "-p", f"max_trials:={trials}", "-p", "exit_when_done:=true",
+                 "-p", f"save_path:={ck}",
                  # activated once the recorder hears its topics (_start_run)
                  "-p", "autostart:=false"],
                 out_dir / "planner.log",

@@ -16,16 +16,17 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from tdavq_ros.nodes import ros_io
+from tdavq_ros.nodes import inputs, ros_io
 from tdavq_ros.nodes.planner_outputs import PlannerOutputs
 from tdavq_ros.nodes.planner_params import apply_changes, check_changes, declare, read
+from tdavq_ros.training.motion import DIFFERENTIAL, STOP, Cmd
 from tdavq_ros.training.online import OnlineSession
 from tdavq_ros.training.online_status import Hooks, throttled
 
@@ -33,9 +34,13 @@ STEADY = rclpy.clock.ClockType.STEADY_TIME
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 #: input name -> (message type, converter) for each pose_type
 INPUTS = {
-    "pose": {"pose": (PoseStamped, ros_io.pose_xy), "odometry": (Odometry, ros_io.odometry_xy)},
-    "wrench": (WrenchStamped, ros_io.wrench_planar),
-    "range": (LaserScan, ros_io.scan_ranges),
+    "pose": {
+        "pose": (PoseStamped, inputs.pose_in),
+        "odometry": (Odometry, inputs.odometry_in),
+        "pose_with_covariance": (PoseWithCovarianceStamped, inputs.pose_cov_in),
+    },
+    "wrench": (WrenchStamped, inputs.wrench_in),
+    "range": (LaserScan, inputs.scan_in),
 }
 
 
@@ -55,7 +60,10 @@ class Planner(LifecycleNode):
         self.session: OnlineSession | None = None
         self.configure_error = ""
         self.lockstep = False
+        self.sim_time = False  # use_sim_time without lockstep: a free-running /clock
+        self.clock_seen = -1.0  # sim time at the last clock watch (free-running sim time)
         self.entities: list[Any] = []
+        self.topics: dict[str, str] = {}  # input/output -> resolved topic (in /diagnostics)
         self.out: PlannerOutputs | None = None
         self.reset_client: Any = None
         # run-time changes: validated when set, applied after (demo_nodes_py's pattern)
@@ -89,7 +97,7 @@ class Planner(LifecycleNode):
         return SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._publish((0.0, 0.0), self._now())  # the last command: stop
+        self._publish(STOP, self._now())  # the last command: stop
         if self.session.deactivate():
             self.get_logger().info(f"deactivated: trial {self.session.agent.trial} aborted")
         return super().on_deactivate(state)
@@ -103,7 +111,7 @@ class Planner(LifecycleNode):
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         if self.session is not None:
             if self.session.active:
-                self._publish((0.0, 0.0), self._now())
+                self._publish(STOP, self._now())
                 self.session.deactivate()
             self.finish()
             self._destroy_endpoints()
@@ -124,9 +132,15 @@ class Planner(LifecycleNode):
     def _configure(self) -> None:
         cfg, s = read(self, self.task_path, self.file_keys)
         log = self.get_logger()
-        self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        if s.lockstep and not sim_time:
+            raise ValueError(
+                "lockstep: true needs use_sim_time: true (the sim's /clock is the lock-step's time)"
+            )
+        self.lockstep, self.sim_time = s.lockstep, sim_time and not s.lockstep
         self.reset_client = self.create_client(Trigger, s.reset_service)
-        self.out = PlannerOutputs(self, s.stamped, s.frame_id)
+        frame = s.base_frame if s.drive == DIFFERENTIAL else s.frame_id
+        self.out = PlannerOutputs(self, s.stamped, frame, s.frame_id)
         hooks = Hooks(
             trial=self.out.trial,
             codebook=lambda: self.out.codebook(self.session.agent, self.session.task),
@@ -142,30 +156,40 @@ class Planner(LifecycleNode):
             cfg,
             s,
             lockstep=self.lockstep,
+            sim_time=self.sim_time,
+            wall=self._now if self.sim_time else time.monotonic,
             call_reset=self._call_reset,
             cancel_reset=self.reset_client.remove_pending_request,
             hooks=hooks,
         )
         self._make_endpoints(s)
         a, lim = self.session.agent, self.session.motion.limits
+        clock = "lock-step" if self.lockstep else "sim time" if self.sim_time else "real time"
+        scan = (
+            f", a scan on range (stop_distance {s.stop_distance:g} m)"
+            if self.session.scanning
+            else ""
+        )
         log.info(
             f"task {cfg.task.kind} ({cfg.path}), {a.kind} learner with {a.n_cells} cells at "
-            f"trial {a.trial}, commands at {s.control_rate} Hz, moves of {lim.step:.3g} m at "
-            f"{lim.speed:.3g} m/s (stall_time {lim.stall_time:.3g} s, step_timeout "
-            f"{lim.step_timeout:.3g} s), inputs {', '.join(self.session.task.needs)}, "
-            f"reset_mode {s.reset_mode}"
+            f"trial {a.trial}, {s.drive} drive, commands at {s.control_rate} Hz of {clock}, "
+            f"moves of {lim.step:.3g} m at {lim.speed:.3g} m/s (stall_time "
+            f"{lim.stall_time:.3g} s, step_timeout {lim.step_timeout:.3g} s), inputs "
+            f"{', '.join(self.session.task.needs)}{scan}, reset_mode {s.reset_mode}"
         )
 
     def _make_endpoints(self, s: Any) -> None:
         log, session = self.get_logger(), self.session
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.sensor_qos(s.input_depth)
-        for name in session.task.needs:
+        for name in (*session.task.needs, *(("range",) if session.scanning else ())):
             mtype, conv = INPUTS[name][s.pose_type] if name == "pose" else INPUTS[name]
             events = ros_io.warn_only_sub(log, name)
             sub = self.create_subscription(
                 mtype, name, self._input(name, conv), qos, event_callbacks=events
             )
             self.entities.append(sub)
+            self.topics[name] = sub.topic_name
+        self.topics["cmd_vel"] = self.out.cmd.topic_name
         steady = rclpy.clock.Clock(clock_type=STEADY)
         watch = min(s.input_timeout / 2, 0.5)
         self.entities += [
@@ -178,10 +202,15 @@ class Planner(LifecycleNode):
             # on_input), and a wall-clock watchdog stops the robot if the sim goes silent
             self.create_timer(watch, self._guarded(self._watchdog), clock=steady)
             if self.lockstep
+            # real time: the system clock; free-running sim time: the ROS clock (/clock)
             else self.create_timer(1.0 / s.control_rate, self._guarded(self._tick)),
             self.create_timer(0.05, self._guarded(session.trials.poll_reset), clock=steady),
             self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady),
         ]
+        if self.sim_time:  # a /clock that stops stops the timers: stop the robot by wall time
+            self.entities.append(
+                self.create_timer(watch, self._guarded(self._clock_watch), clock=steady)
+            )
 
     def _destroy_endpoints(self) -> None:
         ros_io.destroy_entities(self, self.entities)
@@ -199,7 +228,7 @@ class Planner(LifecycleNode):
                 if self.session is not None:
                     self.session.fault(getattr(fn, "__name__", "callback"), e)
                 try:
-                    self._publish((0.0, 0.0), self._now())
+                    self._publish(STOP, self._now())
                 except Exception:  # the stop itself failed: nothing more to do here
                     pass
                 return None
@@ -207,9 +236,10 @@ class Planner(LifecycleNode):
         return run
 
     def _now(self) -> float:
-        """The node's clock (s): sim time in lock-step; else ROS time, which is the system
-        clock (read directly: the rclpy Time object costs more than the rest of a tick)."""
-        if self.lockstep:
+        """The node's clock (s): sim time with use_sim_time; else ROS time, which is the
+        system clock (read directly: the rclpy Time object costs more than the rest of a
+        tick)."""
+        if self.lockstep or self.sim_time:
             return self.get_clock().now().nanoseconds * 1e-9
         return time.time()
 
@@ -230,11 +260,23 @@ class Planner(LifecycleNode):
 
     def _watchdog(self) -> None:
         if self.session.active and self.session.check_silence():
-            self._publish((0.0, 0.0), self._now())
+            self._publish(STOP, self._now())
 
-    def _publish(self, v: tuple[float, float], now: float) -> None:
+    def _clock_watch(self) -> None:
+        """Free-running sim time: a /clock that has not moved since the last watch stopped the
+        control timer with it; command zero (once) and say so in /diagnostics."""
+        now, stats = self._now(), self.session.stats
+        if now == self.clock_seen and self.session.active:
+            if not stats.clock_stopped:
+                self._publish(STOP, now)
+            stats.clock_stopped = True
+        else:
+            stats.clock_stopped = False
+        self.clock_seen = now
+
+    def _publish(self, v: Cmd, now: float) -> None:
         self.out.command(v, now)
-        if v != (0.0, 0.0) and self.session is not None:
+        if v != STOP and self.session is not None:
             self.session.stats.sent()
 
     def _call_reset(self) -> Future | None:
@@ -250,7 +292,11 @@ class Planner(LifecycleNode):
             self._publish(*answer)
 
     def _diagnostics(self) -> None:
-        self.out.status(self.session.statuses())
+        statuses = self.session.statuses()
+        for st in statuses:  # which topics the inputs and commands are (a bag's analysis)
+            if st.name == "inputs":
+                st.values.update({f"topic_{k}": v for k, v in self.topics.items()})
+        self.out.status(statuses)
 
     def _done(self) -> None:
         if self.get_parameter("exit_when_done").value:
@@ -279,7 +325,7 @@ def main(args: list[str] | None = None) -> int:
     def stop(node: Planner) -> None:
         try:  # a forced stop (a second signal) may have shut the context down
             if node.session is not None and node.session.active and node.context.ok():
-                node._publish((0.0, 0.0), node._now())  # leave it stopped
+                node._publish(STOP, node._now())  # leave it stopped
         finally:
             node.finish()
 

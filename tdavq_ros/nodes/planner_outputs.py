@@ -81,7 +81,9 @@ def diagnostic_array(statuses: Sequence[Status], stamp: Any) -> DiagnosticArray:
 class PlannerOutputs:
     """The planner's publishers (``cmd_vel`` a lifecycle publisher: silent while inactive)."""
 
-    def __init__(self, node: Any, stamped: bool, frame_id: str) -> None:
+    def __init__(self, node: Any, stamped: bool, cmd_frame: str, frame_id: str) -> None:
+        """``cmd_frame``: the commands' frame (frame_id, or a differential base's own);
+        ``frame_id``: the poses' (the codebook's markers)."""
         self.node, self.stamped, self.frame_id = node, stamped, frame_id
         quiet = ros_io.quiet_pub
         self.cmd = node.create_lifecycle_publisher(
@@ -108,26 +110,29 @@ class PlannerOutputs:
         self.decision_rows = ros_io.Batcher(self.decisions, DECISION_FIELDS)
         self._cmd = TwistStamped() if stamped else Twist()  # filled in and sent each tick
         if stamped:
-            self._cmd.header.frame_id = frame_id
+            self._cmd.header.frame_id = cmd_frame
         self.entities = [self.cmd, self.trials, self.snapshot, self.markers, self.diagnostics,
                          self.decisions]  # fmt: skip
 
-    def command(self, v: tuple[float, float], stamp: float) -> None:
-        """A planar velocity (m/s) in ``frame_id``."""
+    def command(self, v: tuple[float, float, float], stamp: float) -> None:
+        """``(linear.x, linear.y, angular.z)`` in m/s and rad/s, in the commands' frame."""
         msg = self._cmd
         if self.stamped:
             ros_io.set_stamp(msg.header.stamp, stamp)
             tw = msg.twist
         else:
             tw = msg
-        tw.linear.x, tw.linear.y = float(v[0]), float(v[1])
+        tw.linear.x, tw.linear.y, tw.angular.z = float(v[0]), float(v[1]), float(v[2])
         self.cmd.publish(msg)
 
     def decision(self, d: Any) -> None:
-        """An ended move: ``[t_start, t_end, action, outcome, progress, trial]`` (outcome 0
-        reached, 1 blocked, 2 timed out)."""
+        """An ended move: ``[t_start, t_end, action, outcome, progress, trial, turn_time]``
+        (outcome: its index in ``motion.OUTCOMES``: 0 reached, 1 blocked, 2 timed out, 3 turn
+        blocked, 4 obstacle)."""
         code = OUTCOMES.index(d.outcome)
-        self.decision_rows.add([d.t_start, d.t_end, d.action, code, d.progress, d.trial])
+        self.decision_rows.add(
+            [d.t_start, d.t_end, d.action, code, d.progress, d.trial, d.turn_time]
+        )
 
     def trial(self, r: Any) -> None:
         self.decision_rows.flush()  # a trial's decisions reach a bag before its row

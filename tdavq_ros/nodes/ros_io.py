@@ -56,6 +56,13 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
     history=HistoryPolicy.KEEP_LAST,
 )
+#: A record that a late subscriber gets whole (the sim's ~/starts): reliable, transient local.
+HISTORY_QOS = QoSProfile(
+    depth=10000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+)
 #: Lock-step streams must not drop anything: reliable, a deep queue.
 LOCKSTEP_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
@@ -97,26 +104,6 @@ def set_stamp(t: Any, s: float) -> None:
     """Write ``s`` seconds into a builtin_interfaces/Time in place (no new message)."""
     ns = round(s * 1e9)
     t.sec, t.nanosec = int(ns // 1_000_000_000), int(ns % 1_000_000_000)
-
-
-def pose_xy(msg: Any) -> np.ndarray:
-    p = msg.pose.position
-    return np.array([p.x, p.y])
-
-
-def odometry_xy(msg: Any) -> np.ndarray:
-    """nav_msgs/Odometry: the pose part (in ``header.frame_id``, e.g. odom)."""
-    p = msg.pose.pose.position
-    return np.array([p.x, p.y])
-
-
-def wrench_planar(msg: Any) -> np.ndarray:
-    w = msg.wrench
-    return np.array([w.force.x, w.force.y, w.torque.z])
-
-
-def scan_ranges(msg: Any) -> np.ndarray:
-    return np.asarray(msg.ranges, dtype=float)
 
 
 def row_msg(label: str, values: list[float]) -> Float64MultiArray:
