@@ -32,9 +32,10 @@ class BaseDynamics:
         self._queue: deque[tuple[float, Vec]] = deque()
         self.rng = np.random.default_rng(seed)
 
-    def command(self, v: Vec, t: float) -> None:
-        """A velocity command that arrived at ``t``: it takes effect at ``t + latency``."""
-        self._queue.append((t + self.latency, v))
+    def command(self, v: Any, t: float) -> None:
+        """A velocity command ``(linear.x, linear.y[, angular.z])`` that arrived at ``t``: its
+        planar part takes effect at ``t + latency`` (this base does not turn)."""
+        self._queue.append((t + self.latency, (float(v[0]), float(v[1]))))
 
     def halt(self) -> None:
         """A reset puts the base down at rest, with no command pending."""

@@ -18,8 +18,10 @@ from tdavq_ros.training.settings import EXECUTORS
 
 SIM_NODE = "tdavq_sim"
 WORLDS = ("open_maze", "critical_maze", "peg_in_hole")
-MODES = ("realtime", "lockstep")
+MODES = ("realtime", "lockstep", "freerun")
 DYNAMICS = ("ideal", "realistic")
+BASES = ("holonomic", "differential")
+POSE_TYPES = ("pose", "odometry")
 
 
 def rects(flat: list[float], name: str) -> list[tuple[float, float, float, float]]:
@@ -44,8 +46,13 @@ class SimSettings:
         "installed open_maze.yaml",
     )  # fmt: skip
     mode: str = setting(
-        "realtime", "realtime (wall-clock steps) or lockstep (the sim owns time: /clock)",
-        choices=MODES,
+        "realtime", "realtime (wall-clock steps), lockstep (the sim owns time: /clock, a step "
+        "per answered period) or freerun (/clock at rtf times real time, never waiting for a "
+        "command, as Gazebo runs)", choices=MODES,
+    )  # fmt: skip
+    rtf: float = setting(
+        1.0, "freerun: the real-time factor: simulated seconds per wall second", gt=0.0,
+        le=1000.0,
     )  # fmt: skip
     rate: float = setting(
         10.0, "world steps per second (lockstep: the clock advances 1/rate per step)", ge=0.1,
@@ -65,8 +72,16 @@ class SimSettings:
     )  # fmt: skip
     stamped: bool = setting(True, "expect geometry_msgs/TwistStamped on cmd_vel (false: Twist)")
     frame_id: str = setting("map", "frame of the published pose and wrench")
+    pose_type: str = setting(
+        "pose", "pose: geometry_msgs/PoseStamped on `pose`; odometry: nav_msgs/Odometry (the "
+        "base's velocity in its twist)", choices=POSE_TYPES,
+    )  # fmt: skip
     executor: str = setting("events", "events or single (as the planner's)", choices=EXECUTORS)
     # -- a real base's motion (dynamics: realistic) --------------------------------------------
+    base: str = setting(
+        "holonomic", "realistic: holonomic (follows linear.x, linear.y) or differential (a "
+        "unicycle: follows linear.x and angular.z, ignores linear.y; mazes)", choices=BASES,
+    )  # fmt: skip
     dynamics: str = setting(
         "ideal", "ideal (one full task step per world step in the commanded direction) or "
         "realistic (a base that follows velocity commands with the limits below)",
@@ -77,6 +92,22 @@ class SimSettings:
         0.0, "realistic: m/s^2, acceleration limit (0 = none)", ge=0.0, le=1e6
     )
     speed_limit: float = setting(0.0, "realistic: m/s, speed limit (0 = none)", ge=0.0, le=1e3)
+    max_angular_accel: float = setting(
+        0.0, "realistic, differential: rad/s^2, angular acceleration limit (0 = none)", ge=0.0,
+        le=1e6,
+    )  # fmt: skip
+    angular_speed_limit: float = setting(
+        0.0, "realistic, differential: rad/s, turn rate limit (0 = none)", ge=0.0, le=1e3
+    )
+    slip_noise: float = setting(
+        0.0, "realistic, differential: relative standard deviation of the wheels' slip, drawn "
+        "each period: the base moves and turns by (1 + e) times what its encoders count, so "
+        "its odometry drifts", ge=0.0, le=1.0,
+    )  # fmt: skip
+    yaw_noise: float = setting(
+        0.0, "realistic, differential: rad, standard deviation of the reported yaw", ge=0.0,
+        le=3.2,
+    )  # fmt: skip
     latency: float = setting(
         0.0, "realistic: s from a command's arrival to its effect", ge=0.0, le=60.0
     )

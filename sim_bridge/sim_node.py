@@ -5,9 +5,14 @@ in SI units; consumes ``cmd_vel`` (TwistStamped, or Twist with ``stamped: false`
 velocity's direction to the nearest of the world's actions (a zero velocity holds still); stops
 when commands go stale (``cmd_timeout``), as real drivers do; offers ``~/reset``.
 
-Two clocks (``mode``):
+Three clocks (``mode``):
 - ``realtime``: a wall-clock timer at ``rate`` Hz takes one world step per tick with the latest
   fresh command.
+- ``freerun``: the sim owns time and publishes ``/clock`` but never waits: a wall-clock timer
+  at ``rate * rtf`` Hz advances the clock by ``1 / rate`` and takes one world step with the
+  latest command that is fresher than ``cmd_timeout`` of sim time, as Gazebo runs (a planner
+  with ``use_sim_time`` and no ``lockstep``). At a high ``rtf`` the timer may fall behind: the
+  sim then runs slower than ``rtf``, never skipping a step.
 - ``lockstep``: the sim owns time. It publishes ``/clock``; every command stamped with the
   current time takes one world step (zero: none) and advances the clock by ``1 / rate``, then the
   new observation and the new time are published. Until a planner answers, the clock holds:
@@ -16,7 +21,13 @@ Two clocks (``mode``):
   start. A planner that answered and then stays silent for ``cmd_wait`` is late: one period
   passes without it (counted and logged) and the clock holds again. The planner runs with
   ``use_sim_time`` and its ``control_rate`` equal to ``rate``: one physics step per control
-  tick, no observation missed, as fast as messages go.
+  tick, no observation missed, as fast as messages go (and ``lockstep: true``).
+
+``dynamics: realistic`` drives the world as a real base (``dynamics.py``; ``base:
+differential``: a unicycle that obeys ``linear.x`` and ``angular.z`` only, ``diff_base.py``).
+The pose carries the base's heading as its orientation (REP 103); the scan is in the base's
+frame (``angle_min`` turned by its true heading). ``~/truth`` and ``~/starts`` are ground truth
+for tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -29,23 +40,29 @@ from typing import Any
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
-from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from sim_bridge.diff_base import DiffRobot
 from sim_bridge.dynamics import RealisticRobot
 from sim_bridge.params import SIM_NODE, SimSettings, WorldParams, read_section
+from sim_bridge.sim_messages import occupancy_msg, scan_msg
 from sim_bridge.worlds import MazeWorld, make_world
 from tdavq_ros.core.schema import specs
 from tdavq_ros.nodes import ros_io
 from tdavq_ros.training.run_config import config_dir
 
-#: ~/truth rows (tests, benchmarks): sim time, true position (m), a wall or contact, metres moved
-TRUTH_FIELDS = "t,x,y,contact,moved"
+#: ~/truth rows (tests, benchmarks): sim time, true position (m), a wall or contact, metres
+#: moved, true heading (rad)
+TRUTH_FIELDS = "t,x,y,contact,moved,yaw"
+#: ~/starts rows: sim time, the true start of each trial (m, rad)
+START_FIELDS = "t,x,y,yaw"
 STEADY = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+STOP = (0.0, 0.0, 0.0)
 
 
 class Sim(Node):
@@ -53,6 +70,11 @@ class Sim(Node):
         super().__init__("tdavq_sim")
         self.s, wp = self._declare()
         self.lockstep = self.s.mode == "lockstep"
+        self.freerun = self.s.mode == "freerun"
+        self.own_clock = self.lockstep or self.freerun  # sim time, published on /clock
+        if self.s.base == "differential" and self.s.dynamics != "realistic":
+            raise ValueError("base: differential needs dynamics: realistic (the ideal sim moves "
+                             "one step in the commanded direction)")  # fmt: skip
         self.world = make_world(wp)
         self.is_maze = isinstance(self.world, MazeWorld)
         self.dirs = (
@@ -63,8 +85,10 @@ class Sim(Node):
         self.dt = 1.0 / self.s.rate
         self.tick = 0  # lock-step steps taken; time = 1 s + tick / rate (no float drift)
         self.t = 1.0  # lock-step sim time (s); starts at 1 s, ROS treats 0 as "unset"
-        self.cmd: tuple[float, float] = (0.0, 0.0)
+        self.cmd: tuple[float, float, float] = STOP
         self.cmd_wall = -1e9
+        self.cmd_t = -1e9  # freerun: sim time of the last command
+        self.turn_warned = False
         self.last_cmd_wall = time.monotonic()
         self.in_loop = False  # lock-step: a planner answered the last period
         self.late = 0  # lock-step periods advanced without the planner's command
@@ -77,14 +101,15 @@ class Sim(Node):
                 mtype, topic, q, event_callbacks=ros_io.warn_only_pub(log, topic)
             )
 
-        self.pose_pub = pub(PoseStamped, "pose", qos)
+        self.odometry = self.s.pose_type == "odometry"
+        self.pose_pub = pub(Odometry if self.odometry else PoseStamped, "pose", qos)
         self.range_pub = pub(LaserScan, "range", qos) if self.is_maze else None
         self.wrench_pub = None if self.is_maze else pub(WrenchStamped, "wrench", qos)
         self.clock_pub = (
             self.create_publisher(
                 Clock, "/clock", ros_io.LOCKSTEP_QOS, event_callbacks=ros_io.quiet_pub()
             )
-            if self.lockstep
+            if self.own_clock
             else None
         )
         mtype = TwistStamped if self.s.stamped else Twist
@@ -100,25 +125,35 @@ class Sim(Node):
         self.map_pub = self.create_publisher(
             OccupancyGrid, "map", ros_io.LATCHED_QOS, event_callbacks=ros_io.quiet_pub()
         )
-        self.map_pub.publish(self._map())
+        self.map_pub.publish(occupancy_msg(self.world, self.s.frame_id, self._now()))
         self.truth_pub = self.create_publisher(
             Float64MultiArray, "~/truth", ros_io.LOCKSTEP_QOS, event_callbacks=ros_io.quiet_pub()
         )
         self.truth = ros_io.Batcher(self.truth_pub, TRUTH_FIELDS)
+        self.starts_pub = self.create_publisher(
+            Float64MultiArray, "~/starts", ros_io.HISTORY_QOS, event_callbacks=ros_io.quiet_pub()
+        )
         self.listeners = {"range": False, "truth": False}
         self._count_listeners()
         self.create_timer(1.0, self._count_listeners, clock=STEADY)
         self._clock_msg = Clock()
-        self._pose_msg = PoseStamped()
+        self._pose_msg = Odometry() if self.odometry else PoseStamped()
         self._pose_msg.header.frame_id = self.s.frame_id
-        self._pose_msg.pose.orientation.w = 1.0
+        if self.odometry:
+            self._pose_msg.child_frame_id = "base_link"
+        self._pose = self._pose_msg.pose.pose if self.odometry else self._pose_msg.pose
+        self._pose.orientation.w = 1.0
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self.s.frame_id
         self.obs, _ = self.world.reset(seed=self.s.seed)
-        realistic = self.s.dynamics == "realistic"
-        self.real = RealisticRobot(self.world, self.s, self.s.seed) if realistic else None
-        self.odom_next = self.t  # lock-step, realistic: when the next odometry sample is due
-        if realistic and not self.lockstep and self.s.odom_rate:
+        self.real: Any = None
+        if self.s.dynamics == "realistic":
+            make = DiffRobot if self.s.base == "differential" else RealisticRobot
+            self.real = make(self.world, self.s, self.s.seed)
+            if self.s.base == "differential":  # its odometry, its heading
+                self.obs = self.real.observation(False)
+        self.odom_next = self.t  # own clock, realistic: when the next odometry sample is due
+        if self.real is not None and not self.own_clock and self.s.odom_rate:
             self.create_timer(1.0 / self.s.odom_rate, self._publish_odometry)
         if self.lockstep:
             self.create_timer(
@@ -127,11 +162,18 @@ class Sim(Node):
                 clock=STEADY,
             )
             self._publish_clock()
+        elif self.freerun:
+            self.create_timer(self.dt / self.s.rtf, self._freerun_tick, clock=STEADY)
+            self._publish_clock()
         else:
             self.create_timer(self.dt, self._realtime_tick)
+        self._publish_start()
         self._publish_obs()
+        rtf = f" x{self.s.rtf:g}" if self.freerun else ""
+        base = f", a realistic {self.s.base} base" if self.real is not None else ""
         self.get_logger().info(
-            f"{wp.world} ({self.s.task_file or 'default'}), {self.s.mode} at {self.s.rate} Hz"
+            f"{wp.world} ({self.s.task_file or 'default'}), {self.s.mode}{rtf} at "
+            f"{self.s.rate} Hz{base}"
         )
 
     def _declare(self) -> tuple[SimSettings, WorldParams]:
@@ -152,23 +194,9 @@ class Sim(Node):
         w["max_steps"] = 2**31 - 1  # trials are the planner's business
         return s, WorldParams.from_dict(w)
 
-    def _map(self) -> OccupancyGrid:
-        """The walls (mazes) or the surface and hole (peg) as nav_msgs/OccupancyGrid, SI."""
-        occ, x0, y0, res = self.world.occupancy()
-        L = self.world.unit
-        m = OccupancyGrid()
-        m.header.frame_id = self.s.frame_id
-        m.header.stamp = ros_io.s_to_stamp(self._now())
-        m.info.resolution = float(res * L)
-        m.info.height, m.info.width = occ.shape
-        m.info.origin.position.x, m.info.origin.position.y = float(x0 * L), float(y0 * L)
-        m.info.origin.orientation.w = 1.0
-        m.data = (occ.astype("int8") * 100).ravel().tolist()
-        return m
-
     # -- time ----------------------------------------------------------------------------------
     def _now(self) -> float:
-        return self.t if self.lockstep else time.time()  # ROS time is the system clock here
+        return self.t if self.own_clock else time.time()  # ROS time is the system clock here
 
     def _publish_clock(self) -> None:
         ros_io.set_stamp(self._clock_msg.clock, self.t)
@@ -177,8 +205,19 @@ class Sim(Node):
     # -- commands ------------------------------------------------------------------------------
     def _on_cmd(self, msg: Any) -> None:
         tw = msg.twist if self.s.stamped else msg
-        self.cmd = (tw.linear.x, tw.linear.y)
+        self.cmd = (tw.linear.x, tw.linear.y, tw.angular.z)
         self.cmd_wall = time.monotonic()
+        if self.cmd[2] and self.real is None and not self.turn_warned:
+            self.turn_warned = True
+            self.get_logger().warn(
+                "commands carry angular.z, which the ideal sim ignores: a differential planner "
+                "needs dynamics: realistic, base: differential"
+            )
+        if self.freerun:
+            self.cmd_t = self.t
+            if self.real is not None:
+                self.real.command(self.cmd, self.t)
+            return
         if not self.lockstep:
             if self.real is not None:
                 self.real.command(self.cmd, self.cmd_wall)
@@ -192,7 +231,7 @@ class Sim(Node):
         self._advance()
 
     def _action(self) -> int:
-        vx, vy = self.cmd
+        vx, vy = self.cmd[0], self.cmd[1]
         if math.hypot(vx, vy) < 1e-9:
             return -1
         return max(range(len(self.dirs)), key=lambda a: vx * self.dirs[a][0] + vy * self.dirs[a][1])
@@ -241,17 +280,25 @@ class Sim(Node):
             )
             self.in_loop = False
             self.last_cmd_wall = now
-            self.cmd = (0.0, 0.0)
+            self.cmd = STOP
             self._advance()
         elif now - self.last_cmd_wall > self.s.idle_republish:
             self.last_cmd_wall = now
             self._publish_obs()
             self._publish_clock()
 
+    def _freerun_tick(self) -> None:
+        """Free-running: one period with the latest fresh command, whoever answers."""
+        if self.t - self.cmd_t > self.s.cmd_timeout and self.cmd != STOP:
+            self.cmd = STOP  # stale: stop, as real drivers do
+            if self.real is not None:
+                self.real.command(self.cmd, self.t)
+        self._advance()
+
     def _realtime_tick(self) -> None:
         now = time.monotonic()
-        if now - self.cmd_wall > self.s.cmd_timeout and self.cmd != (0.0, 0.0):
-            self.cmd = (0.0, 0.0)  # stale: stop, as real drivers do
+        if now - self.cmd_wall > self.s.cmd_timeout and self.cmd != STOP:
+            self.cmd = STOP  # stale: stop, as real drivers do
             if self.real is not None:
                 self.real.command(self.cmd, now)
         if self.real is not None:
@@ -284,43 +331,54 @@ class Sim(Node):
         whether a wall or contact stopped it, how far it moved (m); sent in batches."""
         if not self.listeners["truth"]:
             return
-        x, y = (float(v) for v in (self.real.true_pose() if self.real else self.obs["pose"]))
-        self.truth.add([self._now(), x, y, float(contact), moved])
+        x, y, yaw = self._truth()
+        self.truth.add([self._now(), x, y, float(contact), moved, yaw])
+
+    def _truth(self) -> tuple[float, float, float]:
+        """Where the robot really is: x, y (m), heading (rad)."""
+        if self.real is None:
+            x, y = (float(v) for v in self.obs["pose"])
+            return x, y, 0.0
+        x, y = (float(v) for v in self.real.true_pose())
+        return x, y, float(getattr(self.real, "true_yaw", lambda: 0.0)())
+
+    def _publish_start(self) -> None:
+        """``~/starts``: where a trial starts (the first one, and after each reset)."""
+        self.starts_pub.publish(ros_io.row_msg(START_FIELDS, [self._now(), *self._truth()]))
 
     # -- outputs -------------------------------------------------------------------------------
     def _publish_obs(self, at: float | None = None) -> None:
         t = self._now() if at is None else at
         stamp = ros_io.s_to_stamp(t)
         frame = self.s.frame_id
-        pose = self._pose_msg  # filled in and sent each step
-        ros_io.set_stamp(pose.header.stamp, t)
-        pose.pose.position.x, pose.pose.position.y = (float(v) for v in self.obs["pose"])
-        if self.listeners["range"]:
-            scan = LaserScan()
-            scan.header.stamp, scan.header.frame_id = stamp, frame
-            n = len(self.obs["ranges"])
-            scan.angle_min, scan.angle_increment = 0.0, 2 * math.pi / max(n, 1)
-            scan.angle_max = scan.angle_increment * (n - 1)
-            scan.range_min = 0.0
-            scan.range_max = float(self.world.params.beam_range * self.world.unit)
-            scan.ranges = [float(v) for v in self.obs["ranges"]]
-            self.range_pub.publish(scan)
+        msg, pose = self._pose_msg, self._pose  # filled in and sent each step
+        ros_io.set_stamp(msg.header.stamp, t)
+        pose.position.x, pose.position.y = (float(v) for v in self.obs["pose"])
+        yaw = float(self.obs.get("yaw", 0.0))
+        pose.orientation.z, pose.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+        if self.odometry and self.real is not None and hasattr(self.real, "velocity"):
+            msg.twist.twist.linear.x, msg.twist.twist.angular.z = self.real.velocity()
+        if self.listeners["range"]:  # in the base's frame: turned by its true heading
+            frame = "base_scan" if self.s.base == "differential" else self.s.frame_id
+            r = self.world.params.beam_range * self.world.unit
+            self.range_pub.publish(scan_msg(self.obs["ranges"], self._truth()[2], r, frame, stamp))
         if self.wrench_pub is not None:
             w = self._wrench_msg
             ros_io.set_stamp(w.header.stamp, t)
             fx, fy, mz = (float(v) for v in self.obs["wrench"])
             w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z = fx, fy, mz
             self.wrench_pub.publish(w)
-        self.pose_pub.publish(pose)  # last: the planner's tick waits for the pose
+        self.pose_pub.publish(msg)  # last: the planner's tick waits for the pose
 
     def _on_reset(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         """Reset the world. In lock-step the new observation opens a new period, so every
         observation stamped after the last commanded period is one of the new trial."""
         self.obs, _ = self.world.reset()
-        self.cmd = (0.0, 0.0)
+        self.cmd = STOP
         if self.real is not None:
             self.real.reset()
             self.obs = self.real.observation(self._range_wanted())
+        self._publish_start()
         if self.lockstep:
             self.last_cmd_wall = time.monotonic()
             self.tick += 1

@@ -245,3 +245,111 @@ def test_realistic_moves_east_too_and_the_speed_limit_scales_both_axes(maze):
         assert w.tip == pytest.approx([25.0, 10.0])
     finally:
         w.close()
+
+
+# -- a differential base (base: differential) ----------------------------------------------------
+
+
+def diff_settings(**kw) -> SimSettings:
+    return SimSettings(dynamics="realistic", base="differential", **kw)
+
+
+def test_a_holonomic_base_takes_the_planar_part_of_a_three_number_command():
+    base = BaseDynamics(SimSettings(), 0)
+    base.command((1.0, 2.0, 5.0), 0.0)  # angular.z: not a holonomic base's business
+    assert base.step(0.1, 0.1) == (1.0, 2.0)
+
+
+def test_a_differential_base_lags_on_both_rates_within_its_limits_and_ignores_linear_y():
+    """Speed and turn rate follow the closed form of a first-order lag; each obeys its own
+    acceleration and its own limit; linear.y never moves it."""
+    from sim_bridge.diff_base import DiffBaseDynamics
+
+    tau, dt = 0.05, 1e-4
+    base = DiffBaseDynamics(diff_settings(tau=tau))
+    base.command((0.8, 3.0, -1.2), 0.0)
+    vs, ws = [], []
+    for k in range(1, 2001):
+        v, w = base.step(k * dt, dt)
+        vs.append(v), ws.append(w)
+    ts = dt * np.arange(1, 2001)
+    np.testing.assert_allclose(vs, 0.8 * (1 - np.exp(-ts / tau)), atol=1e-9)
+    np.testing.assert_allclose(ws, -1.2 * (1 - np.exp(-ts / tau)), atol=1e-9)
+    lim = DiffBaseDynamics(diff_settings(max_accel=1.0, max_angular_accel=2.0,
+                                         speed_limit=0.5, angular_speed_limit=0.7))  # fmt: skip
+    lim.command((2.0, 0.0, 5.0), 0.0)
+    out = np.array([lim.step(k * 0.01, 0.01) for k in range(1, 200)])
+    assert np.diff(out[:, 0], prepend=0).max() <= 1.0 * 0.01 + 1e-12
+    assert np.diff(out[:, 1], prepend=0).max() <= 2.0 * 0.01 + 1e-12
+    assert out[:, 0].max() == pytest.approx(0.5) and out[:, 1].max() == pytest.approx(0.7)
+
+
+def test_a_differential_robot_drives_along_its_heading_and_turns_in_place(maze):
+    """Heading east at 0.5 m/s for 0.4 s: 0.2 m east; turning at 1 rad/s for 0.5 s: 0.5 rad
+    turned, no translation; its odometry (no slip) says the same; the ring of beams is the
+    world's at the true position."""
+    from sim_bridge.diff_base import DiffRobot
+
+    maze.reset(options={"start": (1.5, 1.5)})
+    robot = DiffRobot(maze, diff_settings(substeps=10), 0)
+    robot.yaw = 0.0
+    robot.odo[:] = (*robot.true_pose(), 0.0)
+    robot.command((0.5, 0.9, 0.0), 0.0)  # linear.y 0.9: ignored
+    for k in range(4):
+        robot.advance(0.1 * k, 0.1)
+    x0 = 1.5 * maze.unit
+    assert robot.true_pose() == pytest.approx([x0 + 0.2, x0], abs=1e-9)
+    robot.command((0.0, 0.0, 1.0), 0.4)
+    for k in range(4, 9):
+        robot.advance(0.1 * k, 0.1)
+    assert robot.true_yaw() == pytest.approx(0.5, abs=1e-9)
+    assert robot.true_pose() == pytest.approx([x0 + 0.2, x0], abs=1e-9)
+    obs = robot.observation(scan=True)
+    assert obs["pose"] == pytest.approx(robot.true_pose()) and obs["yaw"] == pytest.approx(0.5)
+
+
+def test_wheel_slip_makes_the_odometry_drift_and_a_wall_stall_is_counted(maze):
+    """With 5 % slip the truth moves (1 + e) times what the encoders count, so after a long
+    drive the odometry is off the truth by about what e says; pressed into a wall the wheels
+    stall: the odometry stands still with the truth."""
+    from sim_bridge.diff_base import DiffRobot
+
+    maze.reset(options={"start": (0.5, 1.5)})
+    robot = DiffRobot(maze, diff_settings(slip_noise=0.05), 2)
+    robot.yaw = 0.0
+    robot.odo[:] = (*robot.true_pose(), 0.0)
+    robot.command((0.5, 0.0, 0.0), 0.0)
+    robot.advance(0.0, 0.1)
+    truth = robot.true_pose()[0] - 0.5 * maze.unit
+    e_v, _ = np.random.default_rng(2).normal(0.0, 0.05, 2)  # the period's slip, drawn first
+    assert abs(e_v) > 1e-3 and truth == pytest.approx(0.05 * (1 + e_v), abs=1e-9)
+    assert robot.odo[0] - 0.5 * maze.unit == pytest.approx(0.05, abs=1e-9)  # encoders: 0.05 m
+    # a wall: west of the start, the outer wall at x = 0
+    maze.reset(options={"start": (0.5, 1.5)})
+    wall = DiffRobot(maze, diff_settings(), 0)
+    wall.yaw = math.pi
+    wall.odo[:] = (*wall.true_pose(), math.pi)
+    wall.command((0.5, 0.0, 0.0), 0.0)
+    contacts = [wall.advance(0.1 * k, 0.1)[0] for k in range(20)]
+    assert any(contacts)
+    assert wall.odo[0] == pytest.approx(wall.true_pose()[0], abs=1e-9)  # it counted the stop
+
+
+def test_a_reset_puts_the_base_down_at_rest_with_a_heading_of_its_own_stream(maze):
+    """Headings come from a stream apart from the slip's: the same headings whatever the
+    noise drew in between; the odometry restarts at the truth."""
+    from sim_bridge.diff_base import DiffRobot
+
+    quiet = DiffRobot(maze, diff_settings(), 5)
+    noisy = DiffRobot(maze, diff_settings(slip_noise=0.1, pose_noise=0.01), 5)
+    hq, hn = [quiet.yaw], [noisy.yaw]
+    for _ in range(3):
+        noisy.command((0.3, 0.0, 0.2), 0.0)
+        noisy.advance(0.0, 0.1)
+        noisy.observation(False)
+        quiet.reset(), noisy.reset()
+        hq.append(quiet.yaw), hn.append(noisy.yaw)
+    assert hq == hn and len(set(hq)) == 4
+    assert noisy.odo[:2] == pytest.approx(noisy.true_pose()) and noisy.base.v == (0.0, 0.0)
+    with pytest.raises(ValueError, match="needs a maze world"):
+        DiffRobot(object(), diff_settings(), 0)

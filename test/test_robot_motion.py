@@ -103,3 +103,60 @@ def test_a_noisy_lock_step_run_does_not_depend_on_wall_clock_time(tmp_path):
         a, b = pool.map(one, variants)
     assert len(a) == len(b) == 41
     assert a == b
+
+
+def test_a_free_running_sim_at_five_times_real_time_gets_commands_at_the_rate_of_sim_time(
+    tmp_path,
+):
+    """The sim in freerun mode (a differential base, /clock at 5x, never waiting) and the
+    planner with use_sim_time and no lockstep, as beside Gazebo: commands come at control_rate
+    of simulated time (within 5 %), carry no linear.y, and moves end in decisions."""
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+    from rosgraph_msgs.msg import Clock
+    from rostest_util import probe_node, spin_for, spin_until, start
+    from std_msgs.msg import Float64MultiArray
+
+    from tdavq_ros.bags.layouts import decision_rows
+    from tdavq_ros.nodes import ros_io
+
+    dom = new_domain()
+    task = tmp_path / "room.yaml"
+    task.write_text(ROOM)
+    common = ["--params-file", str(task), "-p", f"task_file:={task}"]
+    sim = start("sim", [*common, "-p", "mode:=freerun", "-p", "rtf:=5.0", "-p", "rate:=10.0",
+                        "-p", "dynamics:=realistic", "-p", "base:=differential"], dom,
+                tmp_path / "sim.log")  # fmt: skip
+    pl = start("planner", [*common, "-p", "use_sim_time:=true", "-p", "drive:=differential",
+                           "-p", "speed:=0.5", "-p", "control_rate:=10.0", "-p",
+                           f"save_path:={tmp_path / 'ck.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            cmds, clock, moves = [], [], []
+            node.create_subscription(
+                TwistStamped, "cmd_vel",
+                lambda m: cmds.append((ros_io.stamp_to_s(m.header.stamp), m.twist.linear.y)),
+                ros_io.COMMAND_QOS,
+            )  # fmt: skip
+            node.create_subscription(
+                Clock, "/clock", lambda m: clock.append(ros_io.stamp_to_s(m.clock)), 10
+            )
+            node.create_subscription(Float64MultiArray, "/tdavq_planner/decision",
+                                     lambda m: moves.extend(decision_rows(m)),
+                                     ros_io.LOCKSTEP_QOS)  # fmt: skip
+            assert spin_until(ex, lambda: len(cmds) >= 20 and clock, 60), pl.output()
+            t_wall, t_sim = rclpy.clock.Clock().now().nanoseconds * 1e-9, clock[-1]
+            spin_for(ex, 10.0)
+            wall = rclpy.clock.Clock().now().nanoseconds * 1e-9 - t_wall
+            sim_span = clock[-1] - t_sim
+            window = [c for c in cmds if t_sim <= c[0] <= clock[-1]]
+    finally:
+        pl.stop()
+        sim.stop()
+    assert sim_span > 3.0 * wall, (sim_span, wall)  # it ran free, near 5x
+    rate = len(window) / sim_span
+    assert abs(rate - 10.0) <= 0.5, (rate, len(window), sim_span)
+    assert all(y == 0.0 for _, y in cmds)
+    assert len(moves) >= 5
+    assert "commands at 10.0 Hz of sim time" in pl.output()
