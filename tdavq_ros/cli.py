@@ -81,7 +81,7 @@ def _train(args: argparse.Namespace) -> int:
 def _analyze(args: argparse.Namespace) -> int:
     from tdavq_ros.bags.analysis import analyze
 
-    out = analyze(args.bag, args.out)
+    out = analyze(args.bag, args.out, args.pose_topic, args.cmd_topic)
     print((out / "summary.md").read_text())
     print(f"figures and summary in {out}/")
     return 0
@@ -343,6 +343,15 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("analyze", help="figures and a summary from a recorded rosbag")
     a.add_argument("bag", help="rosbag2 directory")
     a.add_argument("--out", default=None, help="output folder (default: <bag>_analysis)")
+    a.add_argument(
+        "--pose-topic",
+        default=None,
+        help="the pose's topic: PoseStamped, Odometry or PoseWithCovarianceStamped "
+        "(default: the one the planner used, else pose, odom or amcl_pose)",
+    )
+    a.add_argument("--cmd-topic", default=None,
+                   help="the commands' topic: Twist or TwistStamped (default: the one the "
+                   "planner published, else cmd_vel)")  # fmt: skip
     a.set_defaults(run=_analyze)
 
     d = sub.add_parser("demo", help="the main job: sim + planner as ROS processes")

@@ -217,6 +217,30 @@ def partition_arrays(
     _save(fig, path)
 
 
+def trajectory(
+    xy: np.ndarray,
+    path: str | os.PathLike[str],
+    title: str,
+    occupancy: tuple[np.ndarray, float, float, float] | None = None,
+) -> None:
+    """Where the robot went (metres, the poses in order, coloured by time), over the map's
+    walls when the bag has them."""
+    fig, ax = plt.subplots(figsize=(6, 5))
+    if occupancy is not None:
+        occ, ox, oy, res = occupancy
+        ax.imshow(occ, origin="lower", cmap="Greys", vmin=0, vmax=1.5, alpha=0.6,
+                  extent=(ox, ox + occ.shape[1] * res, oy, oy + occ.shape[0] * res))  # fmt: skip
+    if len(xy):
+        ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.4, zorder=1)
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=np.arange(len(xy)), s=2, cmap="viridis", zorder=2)
+        fig.colorbar(sc, ax=ax, label="pose number (time)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    _save(fig, path)
+
+
 def histogram(
     values: np.ndarray,
     path: str | os.PathLike[str],

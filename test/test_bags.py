@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import signal
 import time
@@ -14,7 +15,7 @@ from rostest_util import new_domain, probe_node, spin_until, start
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from tdavq_ros.bags.analysis import BagError, analyze
-from tdavq_ros.bags.layouts import DECISION_FIELDS, TRIAL_FIELDS
+from tdavq_ros.bags.layouts import DECISION_FIELDS, DECISION_FIELDS_6, TRIAL_FIELDS
 from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
 from tdavq_ros.nodes import ros_io
 
@@ -426,7 +427,7 @@ def plot_calls(monkeypatch):
 
         return fake
 
-    for name in ("curves", "histogram", "partition_arrays"):
+    for name in ("curves", "histogram", "partition_arrays", "trajectory"):
         monkeypatch.setattr(plots, name, record(name))
     return calls
 
@@ -461,7 +462,7 @@ def _hand_bag(path, trials, poses, cmds, decisions, decoy_trials=(), snapshots=(
         msgs.append((t, "/ns/tdavq_planner/trial", fa, table([("something,else", 6)], data)))
     for t, rows in decisions:
         msgs.append((t, "/ns/tdavq_planner/decision", fa,
-                     table([("rows", len(rows)), (DECISION_FIELDS, 6)], rows)))  # fmt: skip
+                     table([("rows", len(rows)), (DECISION_FIELDS_6, 6)], rows)))  # fmt: skip
     for t, x, y in poses:
         pose = G["Pose"](position=G["Point"](x=x, y=y, z=0.0),
                          orientation=G["Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))  # fmt: skip
@@ -541,7 +542,11 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
     assert "\n\nNot in the bag (figures skipped): ~/snapshot (codebook).\n" in text
     assert "| /ns/pose | 300 |" in text and f"| /ns/cmd_vel | {len(stamps)} |" in text
     figs = {k: (name, args[0]) for k, (name, args, _) in plot_calls.items()}
-    assert sorted(figs) == ["cells", "latency", "learning", "move_time", "success", "tick_period"]
+    assert sorted(figs) == ["cells", "latency", "learning", "move_time", "success", "tick_period",
+                            "trajectory"]  # fmt: skip
+    want_xy = np.array([(x, y) for _, x, y in poses])
+    assert figs["trajectory"][0] == "trajectory"
+    np.testing.assert_array_equal(figs["trajectory"][1], want_xy)  # every pose, in order
     for stem, want in (("tick_period", per), ("latency", lat), ("move_time", dur)):
         assert figs[stem][0] == "histogram"
         np.testing.assert_allclose(figs[stem][1], want, rtol=1e-12, err_msg=stem)
@@ -556,6 +561,7 @@ def test_the_summary_is_what_a_hand_computation_of_the_bag_gives(tmp_path, plot_
         "tick_period": ("Control tick period (cmd_vel stamps)", "period (ms)"),
         "latency": ("Observation-to-command latency (receive times)", "latency (ms)"),
         "move_time": ("Time per decision (one move)", "move time (ms)"),
+        "trajectory": ("Where the robot went", None),  # no map in this bag
     }
     assert plot_calls["learning"][2]["window"] == 20 and plot_calls["learning"][2]["logy"]
     assert plot_calls["success"][2] == {"window": 100, "hline": 0.9, "hline_label": "90 %"}
@@ -641,7 +647,8 @@ def test_read_bag_edges_name_the_problem_and_read_what_is_there(tmp_path, plot_c
     analyze(tmp_path / "c", deep)
     text = (analyze(tmp_path / "c", deep) / "summary.md").read_text()  # again, same folder
     assert (deep / "summary.md").read_text() == text and not (tmp_path / "c_analysis").exists()
-    assert "| /ns/cmd_vel | 3 |\n\n- tick period" in text
+    assert "| /ns/cmd_vel | 3 |\n\n- cmd_vel from /ns/cmd_vel (geometry_msgs/msg/TwistStamped), " \
+           "by its name (cmd_vel)\n- tick period" in text  # fmt: skip
     assert "- tick period: p50 0.000 ms" in text and text.endswith(", pose.\n\n## Figures\n\n")
     # three command stamps give two periods: enough; a period under 1 ms still counts
     assert plot_calls["tick_period"][1][0].tolist() == pytest.approx([1e-5, 1e-5])
@@ -735,6 +742,29 @@ def test_trial_paths_without_a_reset_jump_and_of_two_poses():
     assert [p[:, 0].tolist() for p in paths] == [[0.0, 0.5, 1.0], [1.5, 2.0]]
 
 
+def test_decisions_of_the_current_layout_add_turns_obstacles_and_time_turning(tmp_path, plot_calls):
+    """Seven columns (turn_time last); outcomes 3 (turn blocked) and 4 (obstacle) are shared
+    out only when there are any; the time turning is the turns' sum over the moves' time."""
+    from tdavq_ros.bags.analysis import _decisions
+    from tdavq_ros.bags.layouts import decision_rows
+
+    rows = [[0.0, 2.0, 0, 0, 1.0, 1, 0.5], [2.0, 3.0, 1, 3, 0.0, 1, 1.0],
+            [3.0, 4.0, 2, 4, 0.0, 1, 0.0], [4.0, 5.0, 3, 0, 1.0, 1, 0.0]]  # fmt: skip
+    line = _decisions(rows, tmp_path)
+    assert line == (
+        "- decisions (moves): 4: reached 50 %, blocked 0 %, timed out 0 %, turn blocked 25 %, "
+        "obstacle 25 %; turning in place 30 % of the move time; move time p50 1000.0 ms, "
+        "1.0 decisions/s"  # 3 decisions over the 3 s between the first and last ends
+    )
+    old = Float64MultiArray(
+        layout=MultiArrayLayout(dim=[MultiArrayDimension(label="rows", size=1, stride=6),
+                                     MultiArrayDimension(label=DECISION_FIELDS_6, size=6,
+                                                         stride=6)]),
+        data=[0.0, 1.0, 2.0, 1.0, 0.5, 3.0],
+    )  # fmt: skip
+    assert decision_rows(old) == [[0.0, 1.0, 2.0, 1.0, 0.5, 3.0, 0.0]]  # an old bag: no turns
+
+
 def test_one_decision_has_no_rate(tmp_path, plot_calls):
     from tdavq_ros.bags.analysis import _decisions
 
@@ -791,3 +821,139 @@ def test_failing_runs_foreign_topics_and_unreadable_bags_are_said_as_such(tmp_pa
     with pytest.raises(BagError) as e:
         read_bag(tmp_path / "e")
     assert str(e.value).startswith(f"{tmp_path / 'e'}: unreadable (truncated or corrupt?): ")
+
+
+def _robot_bag(path, kind: str, pose_topic: str, cmd_topic: str, extra_pose: str = "",
+               diagnostics: dict | None = None) -> None:  # fmt: skip
+    """A bag as ``ros2 bag record`` on a robot writes it (rosbags' writer, not the project's
+    recorder): the pose as ``kind`` (pose, odometry, covariance) on ``pose_topic``, the
+    commands as plain Twist on ``cmd_topic``, the planner's ~/trial rows; optionally a second
+    pose topic and the planner's /diagnostics naming its topics."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    g = {n: T[f"geometry_msgs/msg/{n}"] for n in (
+        "PoseStamped", "Pose", "Point", "Quaternion", "Twist", "Vector3", "PoseWithCovariance",
+        "PoseWithCovarianceStamped", "TwistWithCovariance")}  # fmt: skip
+    Hdr, Stamp = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    F, Lay, Dim = (T[f"std_msgs/msg/{n}"] for n in ("Float64MultiArray", "MultiArrayLayout",
+                                                     "MultiArrayDimension"))  # fmt: skip
+    D = {n: T[f"diagnostic_msgs/msg/{n}"] for n in ("DiagnosticArray", "DiagnosticStatus",
+                                                    "KeyValue")}  # fmt: skip
+
+    def hdr(ns):
+        return Hdr(stamp=Stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="odom")
+
+    def pose_msg(ns, x, y, as_kind):
+        p = g["Pose"](position=g["Point"](x=x, y=y, z=0.0),
+                      orientation=g["Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))  # fmt: skip
+        cov = g["PoseWithCovariance"](pose=p, covariance=np.zeros(36))
+        if as_kind == "pose":
+            return "geometry_msgs/msg/PoseStamped", g["PoseStamped"](header=hdr(ns), pose=p)
+        if as_kind == "covariance":
+            return ("geometry_msgs/msg/PoseWithCovarianceStamped",
+                    g["PoseWithCovarianceStamped"](header=hdr(ns), pose=cov))  # fmt: skip
+        zero = g["Vector3"](x=0.0, y=0.0, z=0.0)
+        tw = g["TwistWithCovariance"](twist=g["Twist"](linear=zero, angular=zero),
+                                      covariance=np.zeros(36))  # fmt: skip
+        return "nav_msgs/msg/Odometry", T["nav_msgs/msg/Odometry"](
+            header=hdr(ns), child_frame_id="base_link", pose=cov, twist=tw
+        )
+
+    msgs = []
+    for k in range(200):
+        ns = 10**9 + k * 20_000_000  # 50 Hz
+        typ, m = pose_msg(ns, 0.01 * k, 0.5 * math.sin(k / 30), kind)
+        msgs.append((ns, pose_topic, typ, m))
+        if extra_pose:
+            typ, m = pose_msg(ns + 1000, 9.0, 9.0, "pose")
+            msgs.append((ns + 1000, extra_pose, typ, m))
+        tw = g["Twist"](linear=g["Vector3"](x=0.2, y=0.0, z=0.0),
+                        angular=g["Vector3"](x=0.0, y=0.0, z=0.1))  # fmt: skip
+        msgs.append((ns + 2_000_000, cmd_topic, "geometry_msgs/msg/Twist", tw))
+    for k in range(1, 11):
+        lay = Lay(dim=[Dim(label=TRIAL_FIELDS, size=6, stride=6)], data_offset=0)
+        row = np.array([k, 10.0 + k, 1.0, float(k % 2), 5.0, 0.1])
+        msgs.append((10**9 + k * 400_000_000, "/tdavq_planner/trial",
+                     "std_msgs/msg/Float64MultiArray", F(layout=lay, data=row)))  # fmt: skip
+    if diagnostics:
+        kvs = [D["KeyValue"](key=f"topic_{k}", value=v) for k, v in diagnostics.items()]
+        st = D["DiagnosticStatus"](level=0, name="tdavq_planner: inputs", message="ok",
+                                   hardware_id="tdavq", values=kvs)  # fmt: skip
+        arr = D["DiagnosticArray"](header=hdr(10**9), status=[st])
+        msgs.append((10**9 + 5, "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", arr))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {}
+        for t, topic, typ, m in sorted(msgs, key=lambda r: r[0]):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=ts)
+            w.write(conns[topic], t, ts.serialize_cdr(m, typ))
+
+
+def _same(a, b) -> bool:
+    """Equal figure data: dicts and lists item by item, arrays within float rounding."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return np.allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+
+
+def _summary_body(text: str) -> list[str]:
+    """The summary's lines past its topic table and sources (what the data says)."""
+    return [ln for ln in text.splitlines() if ln.startswith("- ") and " from " not in ln]
+
+
+@pytest.mark.parametrize("kind", ["odometry", "covariance"])
+def test_a_bag_recorded_on_a_turtlebot_gives_the_same_figures_as_the_projects_own(
+    tmp_path, plot_calls, kind
+):
+    """/odom as nav_msgs/Odometry (or AMCL's PoseWithCovarianceStamped) and /cmd_vel as plain
+    Twist, written with rosbags' writer: the same summary lines and figure data as the same
+    run with PoseStamped on `pose`; the summary says where the pose and commands came from."""
+    _robot_bag(tmp_path / "tb3", kind, "/odom", "/cmd_vel")
+    _robot_bag(tmp_path / "own", "pose", "/pose", "/cmd_vel")
+    a = (analyze(tmp_path / "tb3", tmp_path / "a") / "summary.md").read_text()
+    fig_a = {k: v[1][0] for k, v in plot_calls.items()}
+    plot_calls.clear()
+    b = (analyze(tmp_path / "own", tmp_path / "b") / "summary.md").read_text()
+    fig_b = {k: v[1][0] for k, v in plot_calls.items()}
+    assert _summary_body(a) == _summary_body(b) and len(_summary_body(a)) >= 6
+    assert sorted(fig_a) == sorted(fig_b) and "trajectory" in fig_a and "latency" in fig_a
+    for k in fig_a:
+        assert _same(fig_a[k], fig_b[k]), k
+    assert np.allclose(fig_a["trajectory"], fig_b["trajectory"])
+    typ = "nav_msgs/msg/Odometry" if kind == "odometry" else \
+        "geometry_msgs/msg/PoseWithCovarianceStamped"  # fmt: skip
+    assert f"- pose from /odom ({typ}), by its name (odom)" in a
+    assert "- cmd_vel from /cmd_vel (geometry_msgs/msg/Twist), by its name (cmd_vel)" in a
+
+
+def test_the_pose_topic_is_the_given_one_else_the_planners_else_named_else_refused(
+    tmp_path, plot_calls
+):
+    """Two pose topics (/base/odom_filtered, and /other at (9, 9)): --pose-topic picks one; a
+    topic that is not in the bag is refused naming the pose topics there are; without it, the
+    one the planner's /diagnostics named; with nothing to go by, the busiest, said so."""
+    said = {"pose": "/base/odom_filtered", "cmd_vel": "/base/cmd"}
+    _robot_bag(tmp_path / "two", "odometry", "/base/odom_filtered", "/base/cmd",
+               extra_pose="/other", diagnostics=said)  # fmt: skip
+    text = (analyze(tmp_path / "two", tmp_path / "o") / "summary.md").read_text()
+    assert "- pose from /base/odom_filtered (nav_msgs/msg/Odometry), the topic the planner " \
+           "used" in text  # fmt: skip
+    assert "- cmd_vel from /base/cmd (geometry_msgs/msg/Twist), the topic the planner used" in text
+    assert plot_calls["trajectory"][1][0][:, 0].max() < 5  # not /other's (9, 9)
+    text = (analyze(tmp_path / "two", tmp_path / "o2", pose_topic="/other") / "summary.md"
+            ).read_text()  # fmt: skip
+    assert "- pose from /other (geometry_msgs/msg/PoseStamped), as given" in text
+    assert plot_calls["trajectory"][1][0][:, 0].min() == 9.0
+    with pytest.raises(BagError) as e:
+        analyze(tmp_path / "two", tmp_path / "o3", pose_topic="/amcl_pose")
+    assert "--pose-topic /amcl_pose: no such topic" in str(e.value)
+    assert "/base/odom_filtered (nav_msgs/msg/Odometry)" in str(e.value)
+    _robot_bag(tmp_path / "mute", "odometry", "/a/b", "/c/d", extra_pose="/e")
+    text = (analyze(tmp_path / "mute", tmp_path / "o4") / "summary.md").read_text()
+    assert "the busiest of 2" in text
+    assert "- cmd_vel from /c/d (geometry_msgs/msg/Twist), the only one of its types" in text

@@ -1,8 +1,12 @@
 """``tdavq analyze BAG``: figures and a summary from a rosbag2 bag of a run.
 
-Reads any rosbag2 directory (ours, or ``ros2 bag record`` of the same topics) with ``rosbags``;
-topics are found by name suffix (``/trial``, ``/snapshot``, ``pose``, ``cmd_vel``), so namespaced
-or remapped runs work too. No ROS import.
+Reads any rosbag2 directory (ours, or ``ros2 bag record`` on the robot) with ``rosbags``. The
+planner's topics are found by name suffix (``/trial``, ``/snapshot``, ``/decision``), so
+namespaced runs work too. The pose may be geometry_msgs/PoseStamped, nav_msgs/Odometry or
+geometry_msgs/PoseWithCovarianceStamped and the commands Twist or TwistStamped, on any topic:
+given (``--pose-topic``, ``--cmd-topic``), else the ones the planner said it used (its
+``/diagnostics`` inputs: ``topic_pose``, ``topic_cmd_vel``), else by name (``pose``, ``odom``,
+``amcl_pose``; ``cmd_vel``), else the only one of its types. No ROS import.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from tdavq_ros import plots
-from tdavq_ros.bags.layouts import DECISION_FIELDS, TRIAL_FIELDS, snapshot_from_msg, table_rows
+from tdavq_ros.bags.layouts import TRIAL_FIELDS, decision_rows, snapshot_from_msg
 from tdavq_ros.bags.mcap import mcap_is_complete, repair_mcap
 from tdavq_ros.plots import moving_average
 from tdavq_ros.training.tasks import COMPASS, EIGHT
@@ -25,6 +29,16 @@ from tdavq_ros.training.tasks import COMPASS, EIGHT
 
 class BagError(ValueError):
     """A bag that cannot be analysed; the message names the file or what is missing."""
+
+
+POSE_TYPES = (
+    "geometry_msgs/msg/PoseStamped",
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+)
+CMD_TYPES = ("geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/Twist")
+#: names a pose or command topic is looked for by, in order, when nothing names it
+POSE_NAMES, CMD_NAMES = ("pose", "odom", "amcl_pose"), ("cmd_vel",)
 
 
 @dataclass
@@ -37,8 +51,10 @@ class BagData:
     #: the world from nav_msgs/OccupancyGrid ``map``: (occupied[row, col], x0, y0, res), metres
     occupancy: tuple[np.ndarray, float, float, float] | None = None
     counts: dict[str, int] = field(default_factory=dict)
-    #: ~/decision rows: [t_start, t_end, action, outcome, progress, trial]
+    #: ~/decision rows: [t_start, t_end, action, outcome, progress, trial, turn_time]
     decisions: list[list[float]] = field(default_factory=list)
+    #: which topics the pose and the commands came from: "name (type), how it was chosen"
+    sources: dict[str, str] = field(default_factory=dict)
 
 
 def _topic(conns: list[Any], suffix: str, msgtype: str) -> Any | None:
@@ -50,7 +66,59 @@ def _topic(conns: list[Any], suffix: str, msgtype: str) -> Any | None:
     return None
 
 
-def read_bag(bag: str | os.PathLike[str]) -> BagData:
+def _named(conns: list[Any], name: str, types: tuple[str, ...]) -> list[Any]:
+    """Connections of one of ``types`` on topic ``name`` (exactly, or as a namespaced
+    suffix)."""
+    name = name.strip()
+    return [c for c in conns if c.msgtype in types
+            and (c.topic == name or c.topic.endswith("/" + name.strip("/")))]  # fmt: skip
+
+
+def _said_topics(reader: Any, conns: list[Any], ts: Any) -> dict[str, str]:
+    """The planner's own word on its input and output topics: its first ``/diagnostics``
+    inputs status with ``topic_*`` keys."""
+    diag = [c for c in conns if c.msgtype == "diagnostic_msgs/msg/DiagnosticArray"]
+    if not diag:
+        return {}
+    for conn, _, raw in reader.messages(connections=diag):
+        msg = ts.deserialize_cdr(raw, conn.msgtype)
+        for st in msg.status:
+            if st.name.endswith(": inputs"):
+                said = {kv.key[6:]: kv.value for kv in st.values if kv.key.startswith("topic_")}
+                if said:
+                    return said
+    return {}
+
+
+def _choose(conns: list[Any], what: str, given: str | None, said: str | None,
+            names: tuple[str, ...], types: tuple[str, ...]) -> tuple[Any | None, str]:  # fmt: skip
+    """The connection to read ``what`` from, and how it was chosen. BagError when the topic
+    given is not in the bag with one of the types."""
+    typed = [c for c in conns if c.msgtype in types]
+    if given:
+        got = _named(conns, given, types)
+        if not got:
+            have = ", ".join(f"{c.topic} ({c.msgtype})" for c in typed) or "none"
+            raise BagError(f"--{what}-topic {given}: no such topic of type {' or '.join(types)} "
+                           f"in the bag; its {what} topics: {have}")  # fmt: skip
+        return got[0], "as given"
+    if said and (got := _named(conns, said, types)):
+        return got[0], "the topic the planner used"
+    for name in names:
+        if got := _named(conns, name, types):
+            return got[0], f"by its name ({name})"
+    if len(typed) == 1:
+        return typed[0], "the only one of its types"
+    if typed:  # several and none named: the busiest, said in the summary
+        return max(typed, key=lambda c: c.msgcount), f"the busiest of {len(typed)}"
+    return None, ""
+
+
+def read_bag(
+    bag: str | os.PathLike[str], pose_topic: str | None = None, cmd_topic: str | None = None
+) -> BagData:
+    """A bag's run data; ``pose_topic`` / ``cmd_topic`` name the topics to read the pose and
+    the commands from (else chosen as the module says)."""
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
     from rosbags.typesys import Stores, get_typestore
@@ -77,14 +145,21 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
         with Reader(bag) as reader:
             conns = list(reader.connections)
             data.counts = {c.topic: c.msgcount for c in conns}
+            said = _said_topics(reader, conns, ts)
+            pose, how_pose = _choose(conns, "pose", pose_topic, said.get("pose"), POSE_NAMES,
+                                     POSE_TYPES)  # fmt: skip
+            cmd, how_cmd = _choose(conns, "cmd", cmd_topic, said.get("cmd_vel"), CMD_NAMES,
+                                   CMD_TYPES)  # fmt: skip
+            for key, c, how in (("pose", pose, how_pose), ("cmd_vel", cmd, how_cmd)):
+                if c is not None:
+                    data.sources[key] = f"{c.topic} ({c.msgtype}), {how}"
             want = {
                 "trial": _topic(conns, "/trial", "std_msgs/msg/Float64MultiArray"),
                 "decision": _topic(conns, "/decision", "std_msgs/msg/Float64MultiArray"),
                 "snapshot": _topic(conns, "/snapshot", "std_msgs/msg/Float64MultiArray"),
-                "pose": _topic(conns, "pose", "geometry_msgs/msg/PoseStamped"),
+                "pose": pose,
                 "map": _topic(conns, "map", "nav_msgs/msg/OccupancyGrid"),
-                "cmd_vel": _topic(conns, "cmd_vel", "geometry_msgs/msg/TwistStamped")
-                or _topic(conns, "cmd_vel", "geometry_msgs/msg/Twist"),
+                "cmd_vel": cmd,
             }
             found = {k: c for k, c in want.items() if c is not None}
             if not found:
@@ -101,7 +176,7 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
                     if msg.layout.dim and msg.layout.dim[0].label == TRIAL_FIELDS:
                         data.trials.append((t, [float(v) for v in msg.data]))
                 elif kind == "decision":
-                    data.decisions += table_rows(msg, DECISION_FIELDS)
+                    data.decisions += decision_rows(msg)
                 elif kind == "snapshot":
                     data.snapshot = snapshot_from_msg(msg)
                 elif kind == "map":
@@ -110,7 +185,11 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
                     o = info.origin.position
                     data.occupancy = (occ >= 50, float(o.x), float(o.y), float(info.resolution))
                 elif kind == "pose":
-                    p = msg.pose.position
+                    p = (
+                        msg.pose.position
+                        if hasattr(msg.pose, "position")
+                        else msg.pose.pose.position
+                    )
                     data.poses.append((t, p.x, p.y))
                 elif hasattr(msg, "header"):
                     data.cmd_stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
@@ -131,15 +210,21 @@ def read_bag(bag: str | os.PathLike[str]) -> BagData:
     return data
 
 
-def analyze(bag: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
+def analyze(
+    bag: str | os.PathLike[str],
+    out: str | os.PathLike[str] | None = None,
+    pose_topic: str | None = None,
+    cmd_topic: str | None = None,
+) -> Path:
     """Write the figures and summary.md for a bag; returns the output folder."""
     bag = Path(bag)
-    data = read_bag(bag)
+    data = read_bag(bag, pose_topic, cmd_topic)
     out = Path(out) if out else bag.parent / f"{bag.name}_analysis"
     out.mkdir(parents=True, exist_ok=True)
     lines = [f"# Analysis of `{bag}`", "", "| topic | messages |", "|---|---|"]
     lines += [f"| {t} | {n} |" for t, n in sorted(data.counts.items())]
     lines += [""]
+    lines += [f"- {k} from {v}" for k, v in data.sources.items()]
     missing = []
     if data.trials:
         rows = np.array([r for _, r in data.trials])
@@ -219,6 +304,9 @@ def analyze(bag: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
                 f"- observation-to-command latency: p50 {np.percentile(lat, 50):.3f} "
                 f"ms, p99 {np.percentile(lat, 99):.3f} ms"
             )
+    if data.poses:
+        xy = np.array([(p[1], p[2]) for p in data.poses])
+        plots.trajectory(xy, out / "trajectory.png", "Where the robot went", data.occupancy)
     if not data.poses:
         missing.append("pose")
     if not data.cmd_recv:
@@ -270,10 +358,17 @@ def _decisions(rows: list[list[float]], out: Path) -> str:
     d = np.array(rows)
     dur = (d[:, 1] - d[:, 0]) * 1e3
     plots.histogram(dur, out / "move_time.png", "Time per decision (one move)", "move time (ms)")
-    share = [100.0 * float(np.mean(d[:, 3] == k)) for k in (0, 1, 2)]
+    share = [100.0 * float(np.mean(d[:, 3] == k)) for k in range(5)]
     span = d[-1, 1] - d[0, 1]
     rate = f", {(len(d) - 1) / span:.1f} decisions/s" if span > 0 else ""
+    more = ""  # a differential base's blocked turns, a scanner's obstacles, time turning
+    if share[3] or share[4]:
+        more += f", turn blocked {share[3]:.0f} %, obstacle {share[4]:.0f} %"
+    turning = float(d[:, 6].sum()) if d.shape[1] > 6 else 0.0
+    total = float((d[:, 1] - d[:, 0]).sum())
+    if turning > 0 and total > 0:
+        more += f"; turning in place {100 * turning / total:.0f} % of the move time"
     return (
         f"- decisions (moves): {len(d)}: reached {share[0]:.0f} %, blocked {share[1]:.0f} %, "
-        f"timed out {share[2]:.0f} %; move time p50 {np.percentile(dur, 50):.1f} ms{rate}"
+        f"timed out {share[2]:.0f} %{more}; move time p50 {np.percentile(dur, 50):.1f} ms{rate}"
     )

@@ -10,9 +10,18 @@ from typing import Any
 import numpy as np
 
 TRIAL_FIELDS = "trial,steps,return,success,cells,epsilon"
-#: ~/decision: rows of ended moves (``layout.dim = [("rows", m), (DECISION_FIELDS, 6)]``),
-#: published a few times a second; outcome 0 reached, 1 blocked, 2 timed out
-DECISION_FIELDS = "t_start,t_end,action,outcome,progress,trial"
+#: ~/decision: rows of ended moves (``layout.dim = [("rows", m), (DECISION_FIELDS, 7)]``),
+#: published a few times a second; outcome 0 reached, 1 blocked, 2 timed out, 3 a turn in
+#: place blocked, 4 an obstacle the scan showed; turn_time: s the move turned in place
+DECISION_FIELDS = "t_start,t_end,action,outcome,progress,trial,turn_time"
+#: the layout before turn_time (bags recorded until 2026-12-23): read with turn_time 0
+DECISION_FIELDS_6 = "t_start,t_end,action,outcome,progress,trial"
+
+
+def decision_rows(msg: Any) -> list[list[float]]:
+    """The rows of a ``~/decision`` message of either layout, as 7 columns."""
+    rows = table_rows(msg, DECISION_FIELDS)
+    return rows or [[*r, 0.0] for r in table_rows(msg, DECISION_FIELDS_6)]
 
 
 def table_rows(msg: Any, label: str) -> list[list[float]]:
