@@ -333,7 +333,8 @@ def test_nothing_moves_and_no_reset_is_called_while_inactive_in_any_phase(tmp_pa
     task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=8)
     pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
                            f"drive:={drive}", "-p", "speed:=2.5", "-p",
-                           "rotate_to_heading_angular_vel:=8.0", "-p", "reset_timeout:=0.5", "-p",
+                           "rotate_to_heading_angular_vel:=8.0", "-p", "max_angular_accel:=0.0",
+                           "-p", "reset_timeout:=0.5", "-p",
                            f"save_path:={tmp_path / 'ck.npz'}"], dom,
                tmp_path / "planner.log")  # fmt: skip
     try:
