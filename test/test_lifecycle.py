@@ -383,3 +383,42 @@ def test_nothing_moves_and_no_reset_is_called_while_inactive_in_any_phase(tmp_pa
             assert spin_until(ex, lambda: drv.moving_since(t), 10), "resumed"
     finally:
         pl.stop()
+
+
+def test_the_writable_ros_parameters_are_exactly_the_run_time_settings(tmp_path):
+    """Read through ROS from a running planner (list_parameters, describe_parameters): the
+    parameters that are not read-only are the schema's run-time settings and nothing else
+    (rclpy's own use_sim_time aside), with a few named both ways by hand; each descriptor
+    carries its description and, for numbers, its range."""
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
+
+    from tdavq_ros.core import schema
+    from tdavq_ros.training import run_config
+    from tdavq_ros.training.settings import PlannerSettings
+
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml")
+    pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                           "autostart:=false", "-p", f"save_path:={tmp_path / 'ck.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            names = call(node, ex, ListParameters, f"{NODE}/list_parameters",
+                         ListParameters.Request()).result.names  # fmt: skip
+            req = DescribeParameters.Request(names=list(names))
+            descs = call(node, ex, DescribeParameters, f"{NODE}/describe_parameters",
+                         req).descriptors  # fmt: skip
+    finally:
+        pl.stop()
+    by_name = {d.name: d for d in descs}
+    writable = {n for n, d in by_name.items() if not d.read_only} - {"use_sim_time"}
+    want = {n for n, (_, sp) in schema.specs(PlannerSettings).items() if sp.runtime}
+    want |= {f"learner.{n}" for n in schema.runtime(run_config.LearnerConfig)}
+    want |= {f"run.{n}" for n in schema.runtime(run_config.RunParams)}
+    assert writable == want
+    assert {"speed", "max_speed", "learner.rho", "learner.epsilon_end", "run.merge_every",
+            "stop_distance", "rotate_to_heading_angular_vel"} <= writable  # fmt: skip
+    assert not {"task_file", "save_path", "checkpoint", "learner.alpha", "task.unit", "drive",
+                "lockstep", "pose_type"} & writable  # fmt: skip
+    assert by_name["control_rate"].floating_point_range[0].from_value == 0.1
+    assert all(by_name[n].description for n in want)

@@ -466,6 +466,28 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
     assert s.motion.limits.speed == 3.0 and s.s.speed == 3.0
     s.apply("max_trials", 5)
     assert tr.budget == 5
+    s.apply("max_pose_std", 0.4)
+    assert s.gate.max_pose_std == 0.4
+    lim = s.motion.limits
+    for name, value, field, want in [
+        ("rotate_to_heading_angular_vel", 2.5, "angular_speed", 2.5),
+        ("max_angular_accel", 1.5, "angular_accel", 1.5),
+        ("rotate_to_heading_min_angle", 0.3, "min_angle", 0.3),
+        ("allow_reversing", True, "reverse", True),
+        ("robot_radius", 0.2, "radius", 0.2),
+        ("move_target", "step", "back_up", False),  # a step move does not back up
+        ("stall_time", 0.7, "stall_time", 0.7),
+        ("step_timeout", 9.0, "step_timeout", 9.0),
+        ("reach", 0.8, "reach", 0.8),
+        ("min_progress", 0.2, "min_progress", 0.2),
+        ("accel", 4.0, "accel", 4.0),
+        ("max_speed", 2.0, "speed", 2.0),
+        ("contact_force", 3.0, "contact_force", 3.0),
+    ]:
+        assert getattr(lim, field) != want, name  # a real change
+        s.apply(name, value)
+        lim = s.motion.limits
+        assert getattr(lim, field) == want, name
     s.activate()
     while tr.phase.value != "running":
         r.step()
@@ -476,6 +498,34 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
     while len(r.trials) < 3:
         r.step()
     assert tr.saver.saved_trial == 3
+
+
+def test_every_run_time_setting_has_a_test_of_where_it_lands():
+    """The run-time settings the test above (or another named here) applies: a new one that
+    nobody checks fails here, so no ``ros2 param set`` is answered "successful" and ignored."""
+    import inspect
+
+    from tdavq_ros.core import schema
+
+    src = inspect.getsource(test_every_run_time_setting_reaches_the_part_that_uses_it)
+    elsewhere = {  # setting -> the test that shows it acting
+        "learner.rho": "test_merge_and_save_answers_say_the_counts_and_the_failures",
+        "input_timeout": "test_a_silent_input_stops_the_robot_aborts_the_trial_and_input_"
+                         "restarts_it",
+        "snapshot_every": "test_the_codebook_is_published_every_snapshot_every_trials_and_"
+                          "merges_are_logged",
+        "stop_distance": "test_stop_distance_cannot_be_turned_on_at_run_time_without_a_scan_"
+                         "subscribed",
+    }  # fmt: skip
+    names = {n for n in schema.runtime(PlannerSettings)}
+    names |= {f"learner.{n}" for n in schema.runtime(run_config.LearnerConfig)}
+    names |= {f"run.{n}" for n in schema.runtime(run_config.RunParams)}
+    untested = {n for n in names if f'"{n}"' not in src and n not in elsewhere}
+    learner_schedule = {"learner.epsilon_end", "learner.epsilon_decay_trials",
+                        "learner.epsilon_schedule"}  # the schedule: as epsilon_start  # fmt: skip
+    assert untested <= learner_schedule, untested
+    for test in elsewhere.values():
+        assert test in globals(), test
 
 
 def test_merge_and_save_answers_say_the_counts_and_the_failures(tmp_path):
@@ -746,14 +796,6 @@ def test_lock_step_silence_counts_from_the_planners_answer_not_its_own_waits(tmp
     assert not h.session.check_silence()
     h.pose()  # the next period starts the trial
     assert h.session.trainer.phase is Phase.RUNNING
-
-
-def test_an_online_session_keeps_a_bounded_window_of_trial_results(tmp_path):
-    """A node may run for days: its trainer keeps the last ONLINE_RESULTS trials in memory
-    (the trial log on disk keeps every row)."""
-    from tdavq_ros.training.start import ONLINE_RESULTS
-
-    assert Rig(tmp_path).session.trainer.keep_results == ONLINE_RESULTS
 
 
 def test_a_lock_step_planner_activated_beside_a_silent_sim_finds_it_silent(tmp_path):
@@ -1290,3 +1332,75 @@ def test_a_stopped_sim_clock_is_said_in_the_control_loop_status(tmp_path):
     st.clock_stopped = True
     s = st.status(50.0)
     assert s.level == WARN and "has stopped" in s.message
+
+
+# -- behaviours a real robot depends on, each with a test that fails when it breaks -------------
+
+
+def test_a_move_that_times_out_is_told_to_the_learner_as_a_bump(tmp_path):
+    """A base that creeps (0.03 m a period: too fast to stall, too slow to reach 0.45 m within
+    step_timeout's 10 periods) times its moves out; each one is told to the learner as blocked,
+    so it costs the bump penalty (-0.5) in the trial's return, while ~/decision says timeout
+    (a timeout counted as a move that reached gave a return of 0)."""
+    r = Rig(tmp_path, move_target="step")
+    s = r.session
+    told = []
+    observe = s.trainer.observe
+    s.trainer.observe = lambda obs, blocked=None: told.append(blocked) or observe(obs, blocked)
+
+    def creep(v):
+        if v != STOP and v is not None:
+            d = np.array(v[:2]) / math.hypot(*v)
+            r.pos = np.clip(r.pos + 0.03 * d, 0.25, 9.75)
+
+    r.move = creep
+    s.activate()
+    while len(r.trials) < 2:
+        r.step()
+    outcomes = [d.outcome for d in r.decisions]
+    assert outcomes and set(outcomes) == {"timeout"}, outcomes
+    assert [b for b in told if b is not None][: len(outcomes)] == [True] * len(outcomes)
+    t = r.trials[0]
+    assert t.steps == 4 and t.ret == pytest.approx(4 * -0.5)
+
+
+def test_a_new_run_over_an_old_checkpoint_leaves_a_consistent_pair_when_stopped_early(tmp_path):
+    """An old run saved at trial 3 beside its 3-row log; a new run (resume off) over it, stopped
+    before its first trial ends: it reported nothing saved (trial -1), and leaves its own
+    checkpoint beside its own log (trial 1, aborted, one row), so a later resume carries on
+    from there, not from the old run's trial 3 beside a log of the new run."""
+    old = Rig(tmp_path)
+    old.session.activate()
+    while len(old.trials) < 3:
+        old.step()
+    old.session.finish()
+    save = tmp_path / "run.npz"
+    assert load(save).trial == 3 and len(read_metrics(tmp_path / "run.trials.csv")["trial"]) == 3
+    new = Rig(tmp_path)  # resume off (the default)
+    st = {x.name: x for x in new.session.statuses()}
+    assert st["checkpoint"].values["saved_trial"] == -1  # nothing of this run saved yet
+    new.session.activate()
+    new.into_trial()  # trial 1 runs
+    new.session.finish()
+    log = read_metrics(tmp_path / "run.trials.csv")
+    assert list(log["end"]) == ["aborted"] and load(save).trial == 1
+    again = Rig(tmp_path, resume=True)
+    assert again.session.agent.trial == 1
+
+
+def test_an_online_session_keeps_a_bounded_window_of_trial_results(tmp_path, monkeypatch):
+    """A node may run for days: past its window (here 10 trials) the trainer keeps between the
+    last 10 and 20 results in memory, the newest last, and the trial log keeps every row."""
+    from tdavq_ros.training import start
+
+    monkeypatch.setattr(start, "ONLINE_RESULTS", 10)
+    r = Rig(tmp_path)
+    r.session.activate()
+    sizes = []
+    while len(r.trials) < 45:
+        r.step()
+        sizes.append(len(r.session.trainer.results))
+    kept = r.session.trainer.results
+    assert 10 <= len(kept) <= 20 and max(sizes) <= 20
+    assert [x.trial for x in kept] == list(range(46 - len(kept), 46))
+    assert len(read_metrics(tmp_path / "run.trials.csv")["trial"]) == 45

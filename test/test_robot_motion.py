@@ -9,6 +9,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rostest_util import new_domain
 
@@ -160,3 +161,93 @@ def test_a_free_running_sim_at_five_times_real_time_gets_commands_at_the_rate_of
     assert all(y == 0.0 for _, y in cmds)
     assert len(moves) >= 5
     assert "commands at 10.0 Hz of sim time" in pl.output()
+
+
+def test_a_realistic_base_in_real_time_stops_within_cmd_timeout_of_a_silent_planner(tmp_path):
+    """The sim in real time with a realistic base: commands east at 0.2 m/s for a second, then
+    none. Its ground truth shows it moving, then standing still from cmd_timeout (0.5 s) after
+    the last command on (a base that kept its last velocity would go on another 0.4 m in the
+    2 s watched)."""
+    import time
+
+    from geometry_msgs.msg import TwistStamped
+    from rostest_util import probe_node, spin_for, spin_until, start
+    from std_msgs.msg import Float64MultiArray
+
+    from sim_bridge.sim_node import TRUTH_FIELDS
+    from tdavq_ros.bags.layouts import table_rows
+    from tdavq_ros.nodes import ros_io
+
+    dom = new_domain()
+    task = tmp_path / "room.yaml"
+    task.write_text(ROOM)
+    sim = start("sim", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                        "dynamics:=realistic", "-p", "tau:=0.01", "-p", "rate:=20.0"], dom,
+                tmp_path / "sim.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            truth = []
+            node.create_subscription(Float64MultiArray, "/tdavq_sim/truth",
+                                     lambda m: truth.extend(table_rows(m, TRUTH_FIELDS)),
+                                     ros_io.LOCKSTEP_QOS)  # fmt: skip
+            pub = node.create_publisher(TwistStamped, "cmd_vel", ros_io.COMMAND_QOS)
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 20)
+            spin_for(ex, 1.5)  # the sim counts its truth listener once a second
+            msg = TwistStamped()
+            msg.twist.linear.x = 0.2
+            end = time.time() + 1.0
+            while time.time() < end:
+                msg.header.stamp = node.get_clock().now().to_msg()
+                pub.publish(msg)
+                spin_for(ex, 0.05)
+            last = time.time()
+            spin_for(ex, 2.5)
+    finally:
+        sim.stop()
+    rows = np.array(truth)
+    moving = rows[rows[:, 4] > 1e-4]
+    assert len(moving) >= 10  # it did move while commanded
+    after = rows[rows[:, 0] > last + 0.5 + 0.15]  # cmd_timeout, a period and the lag
+    assert len(after) >= 20 and after[:, 4].max() < 1e-4, after[:, 4].max()
+
+
+def test_on_a_slow_free_running_clock_timeouts_and_ticks_count_in_sim_time(tmp_path):
+    """The sim free-running at 0.2x (a pose every 0.1 s of sim time: 0.5 s of wall time) and
+    the planner with input_timeout 0.3 s: in sim time no input is ever silent and no control
+    tick is missed; counted on the wall clock every pose would be late and 80 % of the ticks
+    missed."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rostest_util import probe_node, spin_until, start
+
+    dom = new_domain()
+    task = tmp_path / "room.yaml"
+    task.write_text(ROOM)
+    common = ["--params-file", str(task), "-p", f"task_file:={task}"]
+    sim = start("sim", [*common, "-p", "mode:=freerun", "-p", "rtf:=0.2", "-p", "rate:=10.0"],
+                dom, tmp_path / "sim.log")  # fmt: skip
+    pl = start("planner", [*common, "-p", "use_sim_time:=true", "-p", "control_rate:=10.0",
+                           "-p", "input_timeout:=0.3", "-p",
+                           f"save_path:={tmp_path / 'ck.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            diags = []
+            node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+
+            def loop(arr):
+                for st in arr.status:
+                    if st.name.endswith("control loop"):
+                        return {kv.key: kv.value for kv in st.values}
+                return None
+
+            def settled():
+                vals = [loop(a) for a in diags]
+                return sum(v is not None and int(v["ticks"]) > 20 for v in vals) >= 3
+
+            assert spin_until(ex, settled, 60), pl.output()
+    finally:
+        pl.stop()
+        sim.stop()
+    last = loop(diags[-1])
+    assert float(last["missed_share"]) < 0.05, last
+    assert "input silent" not in pl.output()

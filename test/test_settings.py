@@ -101,19 +101,6 @@ def test_the_duplicate_scan_sees_a_planted_second_default(tmp_path, monkeypatch)
         planted.unlink()
 
 
-def test_run_time_settings_are_exactly_the_writable_ros_parameters():
-    """The set-parameters callback's list is derived, not kept by hand."""
-    from tdavq_ros.nodes.planner_params import RUNTIME
-
-    expect = {n for n, (_, s) in schema.specs(PlannerSettings).items() if s.runtime}
-    expect |= {f"learner.{n}" for n, (_, s) in schema.specs(GROUPS["learner"][1]).items()
-               if s.runtime}  # fmt: skip
-    expect |= {"run.merge_every"}
-    assert RUNTIME == expect
-    assert {"speed", "max_speed", "learner.rho", "learner.epsilon_end"} <= RUNTIME
-    assert not {"task_file", "save_path", "checkpoint", "learner.alpha", "task.unit"} & RUNTIME
-
-
 @pytest.mark.parametrize(
     "spec, kind, value, message",
     [
@@ -267,3 +254,58 @@ def test_defaults_are_each_parameters_declared_default():
     from tdavq_ros.core.tiles import TileParams
 
     assert schema.defaults(TileParams) == {"tile": (), "n_tilings": 8, "traces": "replacing"}
+
+
+# -- settings whose 0 (or less) would divide by zero, spin a timer or loop forever --------------
+#: (class, setting, the first value refused, the least value accepted, what the value does):
+#: written from the code that uses each one, not from the schema, so a range that loosens
+#: fails here as well as on the docs page
+EDGES = [
+    (PlannerSettings, "control_rate", 0.0, 0.1, "the control period is 1 / control_rate"),
+    (PlannerSettings, "snapshot_every", 0, 1, "trial % snapshot_every"),
+    (PlannerSettings, "input_depth", 0, 1, "a subscription's queue"),
+    (PlannerSettings, "input_timeout", 0.0, 0.001, "the watchdog's period is input_timeout / 2"),
+    (PlannerSettings, "reset_timeout", 0.0, 0.01, "an unanswered reset is retried after it"),
+    (PlannerSettings, "rotate_to_heading_angular_vel", 0.0, 1e-9, "a turn's time is pi / it"),
+    (PlannerSettings, "reach", 0.0, 1e-9, "a move of 0 steps is reached before it moves"),
+    (PlannerSettings, "min_progress", 0.0, 1e-9, "a stall is under min_progress per window"),
+    (PlannerSettings, "save_every", -1, 0, "trial % save_every (0: only at the end)"),
+    (SimSettings, "rate", 0.0, 0.1, "the world step is 1 / rate"),
+    (SimSettings, "rtf", 0.0, 1e-9, "the free-running timer's period is 1 / (rate rtf)"),
+    (SimSettings, "substeps", 0, 1, "a period is cut into substeps"),
+    (SimSettings, "idle_republish", 0.0, 0.001, "a timer of idle_republish / 2"),
+    (SimSettings, "cmd_wait", 0.0, 0.001, "a period passes after cmd_wait without an answer"),
+    (SimSettings, "odom_rate", -1.0, 0.0, "odometry every 1 / odom_rate (0: every step)"),
+    (WorldParams, "unit", 0.0, 1e-9, "metres per unit divide every pose"),
+    (WorldParams, "step", 0.0, 1e-9, "the lattice's spacing"),
+    (WorldParams, "dt", 0.0, 1e-9, "the peg's physics steps per period: period / dt"),
+    (RecorderSettings, "flush_period", 0.0, 0.01, "the flush timer's period"),
+]
+
+
+@pytest.mark.parametrize("cls, name, bad, good, why", EDGES, ids=[e[1] for e in EDGES])
+def test_a_setting_that_would_divide_or_spin_at_zero_is_refused_at_its_edge(cls, name, bad, good,
+                                                                             why):  # fmt: skip
+    """The first value past the edge is refused with a message naming the setting; the least
+    one is taken (the edge itself where it means something, e.g. save_every 0)."""
+    with pytest.raises(ValueError, match=name):
+        cls(**{name: bad})
+    assert getattr(cls(**{name: good}), name) == good
+
+
+def test_the_task_and_learner_groups_refuse_their_dividing_zeros():
+    from tdavq_ros.core.config import LearnerConfig
+    from tdavq_ros.training.run_config import RunParams
+    from tdavq_ros.training.tasks import TaskParams
+
+    for cls, name, bad, good in [
+        (TaskParams, "unit", 0.0, 1e-9),
+        (TaskParams, "step", 0.0, 1e-9),
+        (TaskParams, "force_scale", 0.0, 1e-9),
+        (TaskParams, "torque_scale", 0.0, 1e-9),
+        (RunParams, "max_steps", 0, 1),
+        (LearnerConfig, "epsilon_decay_trials", 0, 1),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            cls(**{name: bad})
+        assert getattr(cls(**{name: good}), name) == good
