@@ -1,16 +1,25 @@
 """The planner learning through a real base's motion, side by side with the ideal sim.
 
     python bench/bench_dynamics.py [--task open_maze] [--trials 600] [--seed 0] [--rows ...]
+                                   [--against ideal]
 
-Each row runs the sim (lock-step, so every run is deterministic and as fast as messages go) and
-the planner as real processes on loopback DDS, the sim either ideal or a realistic base: a
-first-order velocity lag (in control periods), 1 % or 5 % pose noise (of a task step),
-``max_speed`` at half the default speed, a command latency. A probe records the planner's
-``~/trial`` and ``~/decision`` and the sim's ground truth (``~/truth``: contacts). Printed per
-row: trials until success over 50 trials first reaches 90 %, success over the last 50, median
-steps of the last 50 successful trials, cells, decisions per second (wall), bumps per 100
-decisions, and false bumps: moves read as blocked while the sim touched no wall, per 100 moves
-in free space.
+Each row runs the sim and the planner as real processes on loopback DDS, the sim either ideal
+or a realistic base: holonomic (a first-order velocity lag in control periods, 1 % or 5 % pose
+noise of a task step, ``max_speed`` at half the default speed, a command latency) or
+differential (a unicycle that takes ``linear.x`` and ``angular.z`` only: lag on both, angular
+acceleration limits, wheel slip, yaw noise; the planner with ``drive: differential`` at a
+robot's speed). Rows run in lock-step (deterministic, as fast as messages go) unless they run
+free (``mode: freerun`` at a real-time factor, the planner on sim time as beside Gazebo).
+
+Every row starts its trials at the same cells: the sim draws them on a stream of their own,
+and the sim's ``~/starts`` are compared with the reference row's (``--against``). Printed per
+row: trials until success over 50 trials first reaches 90 %; success over the last 50; decisions
+per successful trial over the last 50 and, paired, the ratio to the reference over the trials
+of the last 50 both succeeded in (same starts); cells; sim and wall seconds per decision; bumps
+per 100 decisions; false bumps (moves read as blocked while the sim touched no wall) per 100
+moves in free space; the share of control periods in wall contact (ground truth) and its ratio
+to the reference's; the share of sim time spent turning in place; commands per second of sim
+time against ``control_rate``.
 """
 
 from __future__ import annotations
@@ -22,10 +31,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import TwistStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.context import Context
@@ -33,6 +44,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray
 
+from sim_bridge.sim_node import START_FIELDS, TRUTH_FIELDS
 from tdavq_ros.bags.layouts import DECISION_FIELDS, table_rows
 from tdavq_ros.nodes import ros_io
 from tdavq_ros.nodes.domain import claim_domain
@@ -40,25 +52,55 @@ from tdavq_ros.training import run_config
 from tdavq_ros.training.trial_log import read_metrics
 
 BIN = Path(sys.executable).parent
-LABELS = {"decision": DECISION_FIELDS, "truth": "t,x,y,contact,moved"}
-#: row name -> (sim parameters in control periods / fractions of a step, planner parameters)
+LABELS = {"decision": DECISION_FIELDS, "truth": TRUTH_FIELDS}
+#: a differential base as a robot has it (TurtleBot3-like, scaled to the maze's 0.5 m step):
+#: 0.5 m/s, turns at Nav2's 1.8 rad/s, ramps at 1 m/s^2 and 3.2 rad/s^2
+DIFF_SIM = {"base": "differential", "max_accel": 1.0, "max_angular_accel": 3.2}
+DIFF_PLANNER = {"drive": "differential", "speed": 0.5}
+#: a scanner on `range` (the sim's 16 beams): stop 0.28 m before a wall, the robot 0.125 m
+#: in radius (the maze's 0.25 units)
+SCAN = {"stop_distance": 0.28, "robot_radius": 0.125}
+#: lag 0.3 period, 1 % of a step of pose noise and 0.01 rad of yaw noise
+DIFF_NOISY = {**DIFF_SIM, "tau": 0.3, "pose_noise": 0.01, "yaw_noise": 0.01}
+#: row name -> (sim parameters: tau, latency in control periods, pose_noise in steps, the rest
+#: as they are; planner parameters: max_speed_steps = max_speed in steps per period, the rest
+#: as they are)
 ROWS = {
     "ideal": ({}, {}),
     "lag 0.3": ({"tau": 0.3}, {}),
     "lag 1.0": ({"tau": 1.0}, {}),
     "noise 1%": ({"tau": 0.3, "pose_noise": 0.01}, {}),
     "noise 5%": ({"tau": 0.3, "pose_noise": 0.05}, {}),
-    "max_speed half": ({"tau": 0.3}, {"max_speed": 0.5}),
+    "max_speed half": ({"tau": 0.3}, {"max_speed_steps": 0.5}),
+    "lag noise half": ({"tau": 0.3, "pose_noise": 0.01}, {"max_speed_steps": 0.5}),
     "latency 1": ({"tau": 0.3, "latency": 1.0}, {}),
+    "scan": ({"tau": 0.3, "pose_noise": 0.01, "max_accel": 1.0}, {**SCAN, "speed": 0.5}),
+    "lag noise half step": (  # the moves before lattice moves: one step from where they begin
+        {"tau": 0.3, "pose_noise": 0.01},
+        {"max_speed_steps": 0.5, "move_target": "step"},
+    ),
+    "diff ideal": (DIFF_SIM, DIFF_PLANNER),
+    "diff lag 0.3": ({**DIFF_SIM, "tau": 0.3}, DIFF_PLANNER),
+    "diff noise 1%": (DIFF_NOISY, DIFF_PLANNER),
+    "diff noise 1% step": (DIFF_NOISY, {**DIFF_PLANNER, "move_target": "step"}),
+    "diff slip 2%": ({**DIFF_NOISY, "slip_noise": 0.02}, DIFF_PLANNER),
+    "diff max_speed half": ({**DIFF_SIM, "tau": 0.3}, {**DIFF_PLANNER, "max_speed": 0.25}),
+    "diff scan": (DIFF_NOISY, {**DIFF_PLANNER, **SCAN}),
+    "diff freerun x5": ({**DIFF_NOISY, "mode": "freerun", "rtf": 5.0}, DIFF_PLANNER),
 }
+for _rtf in (0.5, 1.0, 5.0, 10.0):  # a holonomic base on a free-running /clock
+    ROWS[f"freerun x{_rtf:g}"] = ({"tau": 0.3, "pose_noise": 0.01, "mode": "freerun",
+                                   "rtf": _rtf}, {})  # fmt: skip
+ROWS = {k: (dict(a), dict(b)) for k, (a, b) in ROWS.items()}
 
 
-def sim_args(row: dict[str, float], rate: float, step_m: float) -> list[str]:
-    """The sim's realistic parameters from a row given in periods and steps."""
-    if not row:
-        return []
-    out = ["dynamics:=realistic"]
-    for k, v in row.items():
+def sim_args(row: dict, rate: float, step_m: float) -> list[str]:
+    """The sim's parameters from a row given in periods and steps."""
+    out = [f"mode:={row.get('mode', 'lockstep')}"]
+    real = {k: v for k, v in row.items() if k != "mode"}
+    if real.keys() - {"rtf"}:
+        out.append("dynamics:=realistic")
+    for k, v in real.items():
         if k in ("tau", "latency"):
             out.append(f"{k}:={v / rate}")
         elif k == "pose_noise":
@@ -68,19 +110,20 @@ def sim_args(row: dict[str, float], rate: float, step_m: float) -> list[str]:
     return out
 
 
-def planner_args(row: dict[str, float], rate: float, step_m: float) -> list[str]:
-    return [f"max_speed:={v * step_m * rate}" if k == "max_speed" else f"{k}:={v}"
+def planner_args(row: dict, rate: float, step_m: float) -> list[str]:
+    return [f"max_speed:={v * step_m * rate}" if k == "max_speed_steps" else f"{k}:={v}"
             for k, v in row.items()]  # fmt: skip
 
 
 def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate: float,
-            out: Path, domain: int, settle: float = 1.2) -> dict[str, float]:  # fmt: skip
+            out: Path, domain: int, settle: float = 1.2) -> dict:  # fmt: skip
     """One row's run; ``settle``: wall seconds between the probe hearing both streams and the
     planner's activation (at least 1.2: the sim counts its truth listeners once a second)."""
     cfg = run_config.load(task)
     step_m = cfg.task.step * cfg.task.unit
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     path = str(cfg.path)
+    lockstep = sim_row.get("mode", "lockstep") == "lockstep"
 
     def start(exe: str, params: list[str], log: str) -> subprocess.Popen:
         args = [str(BIN / exe), "--ros-args", "--params-file", path, "-p", f"task_file:={path}"]
@@ -90,8 +133,8 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
             args, env=env, stdout=open(out / log, "w"), stderr=subprocess.STDOUT
         )
 
-    sim = start("sim", ["mode:=lockstep", f"rate:={rate}", f"seed:={seed}",
-                        *sim_args(sim_row, rate, step_m)], "sim.log")  # fmt: skip
+    sim = start("sim", [f"rate:={rate}", f"seed:={seed}", *sim_args(sim_row, rate, step_m)],
+                "sim.log")  # fmt: skip
     ctx = Context()
     rclpy.init(
         context=ctx, domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
@@ -99,7 +142,7 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
     node = Node("bench_dynamics", context=ctx)
     ex = ros_io.make_executor("events", ctx)
     ex.add_node(node)
-    rows: dict[str, list] = {"decision": [], "truth": []}
+    rows: dict[str, list] = {"decision": [], "truth": [], "starts": [], "cmd": []}
     subs = [
         node.create_subscription(
             Float64MultiArray,
@@ -109,7 +152,17 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
         )
         for name, topic in (("decision", "/tdavq_planner/decision"), ("truth", "/tdavq_sim/truth"))
     ]
-    pl = start("planner", ["use_sim_time:=true", f"control_rate:={rate}", f"seed:={seed}",
+    node.create_subscription(
+        Float64MultiArray, "/tdavq_sim/starts",
+        lambda m: rows["starts"].append(list(m.data)) if m.layout.dim and
+        m.layout.dim[0].label == START_FIELDS else None, ros_io.HISTORY_QOS,
+    )  # fmt: skip
+    node.create_subscription(
+        TwistStamped, "/cmd_vel", lambda m: rows["cmd"].append(ros_io.stamp_to_s(m.header.stamp)),
+        ros_io.LOCKSTEP_QOS,
+    )  # fmt: skip
+    clock = ["lockstep:=true"] if lockstep else []
+    pl = start("planner", ["use_sim_time:=true", *clock, f"control_rate:={rate}", f"seed:={seed}",
                            f"max_trials:={trials}", "exit_when_done:=true", "autostart:=false",
                            f"save_path:={out / 'ck.npz'}",
                            *planner_args(pl_row, rate, step_m)], "planner.log")  # fmt: skip
@@ -126,6 +179,8 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
             raise RuntimeError(f"the planner did not start: {(out / 'planner.log').read_text()}")
         t0 = time.monotonic()
         while pl.poll() is None:
+            if sim.poll() is not None:
+                raise RuntimeError(f"the sim exited: {(out / 'sim.log').read_text()[-2000:]}")
             ex.spin_until_future_complete(Future(), timeout_sec=0.1)
         wall = time.monotonic() - t0
         ex.spin_until_future_complete(Future(), timeout_sec=1.0)  # the last batches
@@ -143,7 +198,7 @@ def run_row(task: str, trials: int, seed: int, sim_row: dict, pl_row: dict, rate
     log = read_metrics(out / "ck.trials.csv")
     rows["trial"] = [[log["trial"][i], log["steps"][i], 0.0, log["success"][i], log["cells"][i]]
                      for i in range(len(log["trial"]))]  # fmt: skip
-    return summarize(rows, wall)
+    return summarize(rows, wall, rate)
 
 
 def _transition(node: Node, ex: object, pl: subprocess.Popen, tid: int) -> bool:
@@ -169,33 +224,78 @@ def _transition(node: Node, ex: object, pl: subprocess.Popen, tid: int) -> bool:
     return bool(fut.result() and fut.result().success)
 
 
-def summarize(rows: dict[str, list], wall: float) -> dict[str, float]:
+def summarize(rows: dict[str, list], wall: float, rate: float = 10.0) -> dict:
+    """A row's figures (and its per-trial steps, successes and starts, for pairing)."""
     tr = np.array(rows["trial"]) if rows["trial"] else np.zeros((0, 6))
     ok = tr[:, 3] if len(tr) else np.zeros(0)
     win = np.convolve(ok, np.ones(50), "valid") / 50 if len(ok) >= 50 else np.zeros(0)
     first90 = int(np.argmax(win >= 0.9)) + 50 if (win >= 0.9).any() else -1
-    steps = tr[:, 1][ok > 0][-50:] if len(tr) else np.zeros(0)
-    d = np.array(rows["decision"]) if rows["decision"] else np.zeros((0, 6))
-    t = np.array(rows["truth"]) if rows["truth"] else np.zeros((0, 5))
+    last = tr[-50:] if len(tr) else np.zeros((0, 6))
+    won = last[last[:, 3] > 0] if len(last) else last
+    d = np.array(rows["decision"]) if rows["decision"] else np.zeros((0, 7))
+    t = np.array(rows["truth"]) if rows["truth"] else np.zeros((0, 6))
     free = false = 0
+    contact = np.zeros(0, dtype=bool)
     if len(d) and len(t):
         touched = np.concatenate([[0], np.cumsum(t[:, 3] > 0)])  # contacts up to each row
         lo = np.searchsorted(t[:, 0], d[:, 0], side="right")
         hi = np.searchsorted(t[:, 0], d[:, 1], side="right")
         contact = touched[hi] - touched[lo] > 0
         free = int((~contact).sum())
-        false = int(((~contact) & (d[:, 3] != 0)).sum())
+        # a stall read in free space (an obstacle stop is before contact by design: apart)
+        false = int(((~contact) & (d[:, 3] != 0) & (d[:, 3] != 4)).sum())
+    sim_span = float(d[-1, 1] - d[0, 0]) if len(d) else float("nan")
+    cmd = np.array(rows.get("cmd", []))
+    cmd = cmd[(cmd >= d[0, 0]) & (cmd <= d[-1, 1])] if len(d) and len(cmd) else cmd
     return {
         "trials": len(tr),
         "first90": first90,
         "last50": float(ok[-50:].mean()) if len(ok) else float("nan"),
-        "steps": float(np.median(steps)) if len(steps) else float("nan"),
+        "steps": float(np.median(won[:, 1])) if len(won) else float("nan"),
+        "mean_steps": float(won[:, 1].mean()) if len(won) else float("nan"),
         "cells": int(tr[-1, 4]) if len(tr) else 0,
         "decisions_s": len(d) / wall if wall > 0 else float("nan"),
+        "sim_per_decision": sim_span / len(d) if len(d) else float("nan"),
+        "wall_per_decision": wall / len(d) if len(d) else float("nan"),
         "bumps100": 100.0 * float(np.mean(d[:, 3] != 0)) if len(d) else float("nan"),
+        "obstacles100": 100.0 * float(np.mean(d[:, 3] == 4)) if len(d) else float("nan"),
         "false100": 100.0 * false / free if free else float("nan"),
-        "contacts100": 100.0 * float(np.mean(contact)) if len(d) and len(t) else float("nan"),
+        "contacts100": 100.0 * float(np.mean(contact)) if len(contact) else float("nan"),
+        "contact_share": float(np.mean(t[:, 3] > 0)) if len(t) else float("nan"),
+        "turning": float(d[:, 6].sum()) / sim_span if len(d) and sim_span > 0 else 0.0,
+        "cmd_rate": len(cmd) / sim_span / rate if len(cmd) and sim_span > 0 else float("nan"),
+        "per_trial": tr[:, [1, 3]].copy() if len(tr) else np.zeros((0, 2)),
+        "starts": np.array(rows["starts"])[:, 1:3] if rows["starts"] else np.zeros((0, 2)),
     }
+
+
+def paired(r: dict, ref: dict, last: int = 50) -> dict:
+    """``r`` against ``ref`` over the same starts: whether the starts agree trial by trial,
+    and the ratio of decisions summed over the trials of the last ``last`` both succeeded in."""
+    n = min(len(r["per_trial"]), len(ref["per_trial"]))
+    k = min(n, len(r["starts"]), len(ref["starts"]))
+    same = bool(k) and bool(np.allclose(r["starts"][:k], ref["starts"][:k], atol=1e-6))
+    a, b = r["per_trial"][:n][-last:], ref["per_trial"][:n][-last:]
+    both = (a[:, 1] > 0) & (b[:, 1] > 0)
+    ratio = float(a[both, 0].sum() / b[both, 0].sum()) if both.any() else float("nan")
+    share = r["contact_share"] / ref["contact_share"] if ref["contact_share"] else float("nan")
+    return {"starts_same": same, "starts_compared": k, "decisions_ratio": ratio,
+            "paired_trials": int(both.sum()), "contact_ratio": share}  # fmt: skip
+
+
+HEADER = (f"{'row':<20} {'90% at':>6} {'last50':>6} {'dec/ok':>6} {'ratio':>5} {'cells':>5} "
+          f"{'sim s/dec':>9} {'wall ms/dec':>11} {'bumps':>5} {'false':>5} {'contact':>7} "
+          f"{'c.ratio':>7} {'c/100':>5} {'turning':>7} {'cmd/rate':>8} starts")  # fmt: skip
+
+
+def line(name: str, r: dict, p: dict) -> str:
+    starts = f"same ({p['starts_compared']})" if p["starts_same"] else "DIFFER"
+    return (f"{name:<20} {r['first90']:>6} {r['last50']:>6.2f} {r['mean_steps']:>6.1f} "
+            f"{p['decisions_ratio']:>5.2f} {r['cells']:>5} {r['sim_per_decision']:>9.2f} "
+            f"{1e3 * r['wall_per_decision']:>11.1f} {r['bumps100']:>5.1f} {r['false100']:>5.2f} "
+            f"{100 * r['contact_share']:>6.1f}% {p['contact_ratio']:>7.2f} "
+            f"{r['contacts100']:>5.1f} "
+            f"{100 * r['turning']:>6.1f}% {r['cmd_rate']:>8.3f} {starts}")  # fmt: skip
 
 
 def main() -> None:
@@ -205,18 +305,56 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rate", type=float, default=10.0, help="control rate = sim rate (Hz)")
     ap.add_argument("--rows", default=",".join(ROWS), help="comma-separated rows")
+    ap.add_argument("--against", default="ideal", help="the reference row (run first)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="ROW:KEY=VALUE",
+        help="change one row's sim (sim.KEY) or planner (KEY) parameter",
+    )
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="rows run at once after the reference (free-running rows load the "
+        "machine little; lock-step rows' wall times then count each other's)",
+    )
     args = ap.parse_args()
-    print(f"{args.task}, {args.trials} trials, seed {args.seed}, lock-step at {args.rate} Hz")
-    print(f"{'row':<16} {'90% at':>7} {'last50':>7} {'steps':>6} {'cells':>6} {'dec/s':>7} "
-          f"{'bumps/100':>9} {'contacts/100':>12} {'false/100 free':>14}")  # fmt: skip
-    for name in args.rows.split(","):
+    for item in args.set:
+        name, _, kv = item.partition(":")
+        key, _, value = kv.partition("=")
+        sim_row, pl_row = ROWS[name]
+        target = sim_row if key.startswith("sim.") else pl_row  # (each row has its own dicts)
+        target[key.removeprefix("sim.")] = float(value) if _number(value) else value
+    names = args.rows.split(",")
+    if args.against not in names:
+        names.insert(0, args.against)
+    names.sort(key=lambda n: n != args.against)
+    print(f"{args.task}, {args.trials} trials, seed {args.seed}, at {args.rate} Hz; ratios "
+          f"against '{args.against}' over the same starts")  # fmt: skip
+    print(HEADER)
+
+    def one(name: str) -> dict:
         sim_row, pl_row = ROWS[name]
         with tempfile.TemporaryDirectory() as tmp:
-            r = run_row(args.task, args.trials, args.seed, sim_row, pl_row, args.rate,
-                        Path(tmp), claim_domain())  # fmt: skip
-        print(f"{name:<16} {r['first90']:>7} {r['last50']:>7.2f} {r['steps']:>6.1f} "
-              f"{r['cells']:>6} {r['decisions_s']:>7.0f} {r['bumps100']:>9.1f} "
-              f"{r['contacts100']:>12.1f} {r['false100']:>14.2f}", flush=True)  # fmt: skip
+            return run_row(args.task, args.trials, args.seed, sim_row, pl_row, args.rate,
+                           Path(tmp), claim_domain())  # fmt: skip
+
+    ref = one(names[0])
+    print(line(names[0], ref, paired(ref, ref)), flush=True)
+    with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        futures = {pool.submit(one, n): n for n in names[1:]}
+        for f in as_completed(futures):
+            print(line(futures[f], f.result(), paired(f.result(), ref)), flush=True)
+
+
+def _number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 if __name__ == "__main__":

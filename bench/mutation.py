@@ -84,6 +84,20 @@ AREAS: dict[str, Area] = {
             "test/test_node_logic.py",
         ),
     ),
+    "motion": Area(
+        (
+            "tdavq_ros/training/move.py",
+            "tdavq_ros/training/differential.py",
+            "tdavq_ros/training/scan.py",
+            "tdavq_ros/nodes/inputs.py",
+        ),
+        (
+            "test/test_drive.py",
+            "test/test_motion.py",
+            "test/test_online.py",
+            "test/test_ros_inputs.py",
+        ),
+    ),
     "experiments": Area(
         (
             "tdavq_ros/experiments/backend.py",
@@ -110,6 +124,7 @@ AREAS: dict[str, Area] = {
             "sim_bridge/peg.py",
             "sim_bridge/raster.py",
             "sim_bridge/dynamics.py",
+            "sim_bridge/diff_base.py",
         ),
         ("test/test_worlds.py", "test/test_world_geometry.py", "test/test_dynamics.py"),
     ),

@@ -192,6 +192,12 @@ def test_a_move_stops_before_a_wall_its_scan_shows_and_starts_none_into_one():
     m = Motion(holo, COMPASS)
     assert m.start(1, np.array([0.0, 0.0, 0.0]), 1.0, wall_east) == OBSTACLE
     assert m.start(0, np.array([0.0, 0.0, 0.0]), 1.0, wall_east) != OBSTACLE  # north: clear
+    # a wall 0.6 m off: beyond stop_distance, but within robot_radius of where a 0.5 m move
+    # would end, so the move never starts; 0.7 m off leaves room and it starts
+    for wall, want in ((0.6, True), (0.7, False)):
+        sc = Scan(-0.1, 0.1, 0.05, 10.0, [wall] * 3)
+        got = Motion(holo, COMPASS).start(1, np.array([0.0, 0.0, 0.0]), 1.0, sc)
+        assert (got == OBSTACLE) == want, wall
     near = MoveLimits.of(PlannerSettings(speed=0.5, stop_distance=0.2, robot_radius=0.15),
                          STEP, T)  # fmt: skip
     m = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, near)

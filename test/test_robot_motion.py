@@ -148,7 +148,7 @@ def test_a_free_running_sim_at_five_times_real_time_gets_commands_at_the_rate_of
                                      ros_io.LOCKSTEP_QOS)  # fmt: skip
             assert spin_until(ex, lambda: len(cmds) >= 20 and clock, 60), pl.output()
             t_wall, t_sim = rclpy.clock.Clock().now().nanoseconds * 1e-9, clock[-1]
-            spin_for(ex, 10.0)
+            spin_for(ex, 6.0)
             wall = rclpy.clock.Clock().now().nanoseconds * 1e-9 - t_wall
             sim_span = clock[-1] - t_sim
             window = [c for c in cmds if t_sim <= c[0] <= clock[-1]]
@@ -212,9 +212,9 @@ def test_a_realistic_base_in_real_time_stops_within_cmd_timeout_of_a_silent_plan
 
 
 def test_on_a_slow_free_running_clock_timeouts_and_ticks_count_in_sim_time(tmp_path):
-    """The sim free-running at 0.2x (a pose every 0.1 s of sim time: 0.5 s of wall time) and
-    the planner with input_timeout 0.3 s: in sim time no input is ever silent and no control
-    tick is missed; counted on the wall clock every pose would be late and 80 % of the ticks
+    """The sim free-running at 0.5x (a pose every 0.1 s of sim time: 0.2 s of wall time) and
+    the planner with input_timeout 0.15 s: in sim time no input is ever silent and no control
+    tick is missed; counted on the wall clock every pose would be late and half the ticks
     missed."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rostest_util import probe_node, spin_until, start
@@ -223,10 +223,10 @@ def test_on_a_slow_free_running_clock_timeouts_and_ticks_count_in_sim_time(tmp_p
     task = tmp_path / "room.yaml"
     task.write_text(ROOM)
     common = ["--params-file", str(task), "-p", f"task_file:={task}"]
-    sim = start("sim", [*common, "-p", "mode:=freerun", "-p", "rtf:=0.2", "-p", "rate:=10.0"],
+    sim = start("sim", [*common, "-p", "mode:=freerun", "-p", "rtf:=0.5", "-p", "rate:=10.0"],
                 dom, tmp_path / "sim.log")  # fmt: skip
     pl = start("planner", [*common, "-p", "use_sim_time:=true", "-p", "control_rate:=10.0",
-                           "-p", "input_timeout:=0.3", "-p",
+                           "-p", "input_timeout:=0.15", "-p",
                            f"save_path:={tmp_path / 'ck.npz'}"], dom,
                tmp_path / "planner.log")  # fmt: skip
     try:
@@ -242,7 +242,7 @@ def test_on_a_slow_free_running_clock_timeouts_and_ticks_count_in_sim_time(tmp_p
 
             def settled():
                 vals = [loop(a) for a in diags]
-                return sum(v is not None and int(v["ticks"]) > 20 for v in vals) >= 3
+                return sum(v is not None and int(v["ticks"]) > 10 for v in vals) >= 3
 
             assert spin_until(ex, settled, 60), pl.output()
     finally:

@@ -470,3 +470,46 @@ def test_a_node_stuck_in_a_callback_stops_on_a_second_signal_a_second_later(tmp_
             p.kill()
             p.wait()
     assert p.returncode == 0 and so.endswith("exit\n") and "Traceback" not in se, (so, se)
+
+
+def test_a_free_running_clock_that_stops_stops_the_robot_and_is_said(tmp_path):
+    """The planner on sim time beside a free-running sim that is then killed (SIGKILL): its
+    timers stop with /clock, so a wall-clock watch commands zero, logs it and makes
+    /diagnostics' control loop WARN "the sim clock has stopped"."""
+    from geometry_msgs.msg import TwistStamped
+
+    dom = new_domain()
+    sim = start("sim", ["-p", "mode:=freerun", "-p", "rtf:=1.0"], dom, tmp_path / "sim.log")
+    pl = start("planner", ["-p", "use_sim_time:=true", "-p", "input_timeout:=5.0", "-p",
+                           f"save_path:={tmp_path / 'ck.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            diags, cmds = [], []
+            node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+            node.create_subscription(
+                TwistStamped, "cmd_vel",
+                lambda m: cmds.append((time.monotonic(), m.twist.linear.x, m.twist.linear.y)),
+                ros_io.COMMAND_QOS,
+            )  # fmt: skip
+            assert spin_until(ex, lambda: any(vx or vy for _, vx, vy in cmds), 30), pl.output()
+            sim.p.kill()
+            sim.p.wait(5)
+            killed = time.monotonic()
+
+            def stopped():
+                for arr in diags[-2:]:
+                    for st in arr.status:
+                        level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+                        if st.name.endswith("control loop") and "has stopped" in st.message:
+                            return level == 1
+                return False
+
+            assert spin_until(ex, stopped, 10), pl.output()
+            spin_for(ex, 0.5)
+    finally:
+        pl.stop()
+        sim.stop()
+    after = [c for c in cmds if c[0] > killed]
+    assert after and after[-1][1:] == (0.0, 0.0)  # the last word is a stop
+    assert "/clock has not moved" in pl.output()

@@ -207,6 +207,7 @@ class Planner(LifecycleNode):
             self.create_timer(0.05, self._guarded(session.trials.poll_reset), clock=steady),
             self.create_timer(1.0, self._guarded(self._diagnostics), clock=steady),
         ]
+        self.watch_period = watch
         if self.sim_time:  # a /clock that stops stops the timers: stop the robot by wall time
             self.entities.append(
                 self.create_timer(watch, self._guarded(self._clock_watch), clock=steady)
@@ -269,6 +270,10 @@ class Planner(LifecycleNode):
         if now == self.clock_seen and self.session.active:
             if not stats.clock_stopped:
                 self._publish(STOP, now)
+                self.get_logger().warn(
+                    f"/clock has not moved for {self.watch_period:g} s (the simulator paused "
+                    "or gone?): robot stopped"
+                )
             stats.clock_stopped = True
         else:
             stats.clock_stopped = False

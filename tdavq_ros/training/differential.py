@@ -59,6 +59,9 @@ class DiffMove(Move):
     def travel(self) -> float:
         return self.yaw if self.sign > 0 else self.yaw + math.pi
 
+    def path_heading(self) -> float:
+        return math.atan2(self.ly, self.lx)
+
     def observe(self, pose: Any, t: float, wrench: Any = None, scan: Any = None) -> str | None:
         yaw = float(pose[2])
         self._turned += wrap(yaw - self.yaw)
@@ -82,7 +85,7 @@ class DiffMove(Move):
         self.turning = False
         self.t_drive = t
         self._fit = Fit(2)
-        if self.obstructed(scan):  # before the first forward command
+        if self.obstructed(scan, starting=True):  # before the first forward command
             return self._end(OBSTACLE, t)
         return self._end(self._drive(pose, t, wrench, scan), t)
 

@@ -111,7 +111,7 @@ class Motion:
         else:
             self.move = Move(u, d, pose, t, lim, target)
         self.held = None
-        if not self.move.turning and self.move.obstructed(scan):
+        if self.move.obstructed(scan, starting=True):  # before it turns, for a differential
             return OBSTACLE
         return self.command(t)
 

@@ -230,12 +230,30 @@ class Move:
                 return BLOCKED
         return self.timed_out(t)
 
-    def obstructed(self, scan: Any) -> bool:
-        """A scan return in the path of travel within ``stop_distance`` (off without a scan)."""
+    def obstructed(self, scan: Any, starting: bool = False) -> bool:
+        """A scan return in the path of travel within ``stop_distance`` (off without a scan);
+        ``starting`` (before the move's first forward command): or within ``robot_radius`` of
+        where the move would end, so a move whose end the robot cannot reach without touching
+        never starts (the ideal sim's cast of the whole move)."""
         lim = self.lim
         if scan is None or lim.stop_at <= 0.0:
             return False
-        return scan.ahead(self.travel() - self.yaw, lim.radius) <= lim.stop_at
+        reach, heading = lim.stop_at, self.travel()
+        if starting:  # along the line to the end, whichever way the base faces now
+            reach, heading = max(reach, self.remaining() + lim.radius), self.path_heading()
+        return scan.ahead(heading - self.yaw, lim.radius) <= reach
+
+    def path_heading(self) -> float:
+        """The heading (rad) of the move's line of travel."""
+        return math.atan2(self.dy, self.dx)
+
+    def remaining(self) -> float:
+        """How far (m) the move still has to go along its direction: to its target, or to one
+        step from its start."""
+        if self.target_xy is None:
+            return (1.0 - self.progress) * self.lim.step
+        ex, ey = self.target_xy[0] - self.x, self.target_xy[1] - self.y
+        return ex * self.dx + ey * self.dy
 
     def timed_out(self, t: float) -> str | None:
         """TIMEOUT once ``step_timeout`` has passed (checked on ticks without a pose too); a
