@@ -134,8 +134,9 @@ def lockstep(seconds: float, executor: str) -> float:
     dom = claim_domain()
     ex = f"executor:={executor}"
     sim = _start("sim", ["-p", "mode:=lockstep", "-p", ex], dom)
-    pl = _start("planner", ["-p", "use_sim_time:=true", "-p", ex, "-p", "max_trials:=-1",
-                            "-p", "save_path:=/tmp/bench_ros.npz"], dom)  # fmt: skip
+    pl = _start("planner", ["-p", "use_sim_time:=true", "-p", "lockstep:=true", "-p", ex, "-p",
+                            "max_trials:=-1", "-p", "save_path:=/tmp/bench_ros.npz"],
+                dom)  # fmt: skip
     probe = Probe(dom)
     ticks: list[float] = []
     probe.node.create_subscription(TwistStamped, "cmd_vel", lambda m: ticks.append(0.0),
