@@ -86,6 +86,10 @@ ROWS = {
     "diff slip 2%": ({**DIFF_NOISY, "slip_noise": 0.02}, DIFF_PLANNER),
     "diff max_speed half": ({**DIFF_SIM, "tau": 0.3}, {**DIFF_PLANNER, "max_speed": 0.25}),
     "diff scan": (DIFF_NOISY, {**DIFF_PLANNER, **SCAN}),
+    "diff scan approach": (  # and slowing down over the last half step of each move
+        DIFF_NOISY,
+        {**DIFF_PLANNER, **SCAN, "approach_velocity_scaling_dist": 0.25},
+    ),
     "diff freerun x5": ({**DIFF_NOISY, "mode": "freerun", "rtf": 5.0}, DIFF_PLANNER),
 }
 for _rtf in (0.5, 1.0, 5.0, 10.0):  # a holonomic base on a free-running /clock

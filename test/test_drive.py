@@ -363,3 +363,37 @@ def drive_with(motion, robot, action, anchor, t0=1.0, ticks=3000):
         v = motion.command(t)
         cmds.append(v)
     return None, t, cmds
+
+
+def test_an_approach_slows_the_base_in_proportion_to_what_is_left_not_below_its_floor():
+    """approach_velocity_scaling_dist 0.25 m: full speed until 0.25 m from the end, then speed
+    x left / 0.25, never below min_approach_linear_velocity; a base that brakes at 1 m/s^2
+    then ends its move past the end by the little it coasts from the slow speed, where at full
+    speed it coasts 0.125 m."""
+    lim = holo_limits(approach_velocity_scaling_dist=0.25, min_approach_linear_velocity=0.05)
+    m = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.5, 0.0))
+    for x, want in ((0.0, 0.5), (0.25, 0.5), (0.375, 0.25), (0.45, 0.1), (0.499, 0.05)):
+        m.observe((x, 0.0, 0.0), 1.0)
+        assert m.target()[0] == pytest.approx(want), x
+    off = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, holo_limits(), target=(0.5, 0.0))
+    off.observe((0.45, 0.0, 0.0), 1.0)
+    assert off.target()[0] == pytest.approx(0.5)
+
+    def overshoot(lim):
+        """Where a base braking at 1 m/s^2 comes to rest after the move ends (m past 0.5)."""
+        motion, v, x, t = Motion(lim, COMPASS), 0.0, 0.0, 0.0
+        cmd = motion.start(1, np.array([x, 0.0, 0.0]), t, None, (0.0, 0.0))
+        while True:
+            v = min(cmd[0], v + 0.02) if cmd[0] > v else max(cmd[0], v - 0.02)  # 1 m/s^2
+            x += v * T
+            t += T
+            if motion.move.observe((x, 0.0, 0.0), t) is not None:
+                break
+            cmd = motion.command(t)
+        while v > 0:
+            v = max(0.0, v - 0.02)
+            x += v * T
+        return x - 0.5
+
+    assert overshoot(holo_limits()) > 0.07
+    assert overshoot(lim) < 0.01

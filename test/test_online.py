@@ -483,6 +483,8 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
         ("accel", 4.0, "accel", 4.0),
         ("max_speed", 2.0, "speed", 2.0),
         ("contact_force", 3.0, "contact_force", 3.0),
+        ("approach_velocity_scaling_dist", 0.2, "approach", 0.2),
+        ("min_approach_linear_velocity", 0.1, "approach_floor", 0.1),
     ]:
         assert getattr(lim, field) != want, name  # a real change
         s.apply(name, value)

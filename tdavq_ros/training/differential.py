@@ -94,8 +94,9 @@ class DiffMove(Move):
         backing up: (the reverse speed, 0, pure pursuit's rate towards the start)."""
         lim = self.lim
         if self.backing:
+            home = math.hypot(self.x0 - self.x, self.y0 - self.y)
             return self._pursue(self.x0 - self.x, self.y0 - self.y, self.travel() + math.pi,
-                                -self.sign)  # fmt: skip
+                                -self.sign, self.cruise(home))  # fmt: skip
         if self.turning:
             err = wrap(self.face - self.yaw)
             w = min(lim.angular_speed, abs(err) / lim.period)
@@ -104,15 +105,17 @@ class DiffMove(Move):
             return 0.0, 0.0, math.copysign(w, err)
         rx, ry = self.x - self.x0, self.y - self.y0
         ahead = rx * self.lx + ry * self.ly + 0.5 * lim.step  # the point to steer at, on the line
-        return self._pursue(ahead * self.lx - rx, ahead * self.ly - ry, self.travel(), self.sign)
+        return self._pursue(ahead * self.lx - rx, ahead * self.ly - ry, self.travel(), self.sign,
+                            self.cruise(self.remaining()))  # fmt: skip
 
-    def _pursue(self, px: float, py: float, h: float, sign: float) -> Cmd:
-        """Pure pursuit of the point (px, py) away (m), travelling along heading ``h`` (the
-        base's yaw, or its reverse when ``sign`` is -1): speed times the arc's curvature."""
+    def _pursue(self, px: float, py: float, h: float, sign: float, v: float) -> Cmd:
+        """Pure pursuit of the point (px, py) away (m) at speed ``v``, travelling along heading
+        ``h`` (the base's yaw, or its reverse when ``sign`` is -1): speed times the arc's
+        curvature."""
         lim = self.lim
         c, s = math.cos(h), math.sin(h)
         fx, fy = px * c + py * s, py * c - px * s  # in the frame of travel
         d2 = fx * fx + fy * fy
-        w = lim.speed * 2.0 * fy / d2 if d2 > 0.0 else 0.0
+        w = v * 2.0 * fy / d2 if d2 > 0.0 else 0.0
         w = min(max(w, -lim.angular_speed), lim.angular_speed)
-        return sign * lim.speed, 0.0, w
+        return sign * v, 0.0, w

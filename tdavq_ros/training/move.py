@@ -21,7 +21,8 @@ OUTCOMES = (REACHED, BLOCKED, TIMEOUT, TURN_BLOCKED, OBSTACLE)
 MOTION_SETTINGS = ("speed", "max_speed", "accel", "reach", "min_progress", "stall_time",
                    "step_timeout", "contact_force", "rotate_to_heading_angular_vel",
                    "max_angular_accel", "rotate_to_heading_min_angle", "allow_reversing",
-                   "stop_distance", "robot_radius", "move_target")  # fmt: skip
+                   "stop_distance", "robot_radius", "move_target",
+                   "approach_velocity_scaling_dist", "min_approach_linear_velocity")  # fmt: skip
 #: "stall_time: 0" and "step_timeout: 0" mean these many move times (one step at the speed;
 #: a differential turn's window: quarter turns at the turn's speed)
 AUTO_STALL_MOVES, AUTO_TIMEOUT_MOVES = 3.0, 10.0
@@ -55,6 +56,8 @@ class MoveLimits:
     radius: float = 0.0  # robot_radius
     period: float = 0.1
     back_up: bool = False
+    approach: float = 0.0  # approach_velocity_scaling_dist
+    approach_floor: float = 0.05  # min_approach_linear_velocity
 
     @classmethod
     def of(cls, s: Any, step_m: float, period: float, lattice: bool = False) -> MoveLimits:
@@ -89,6 +92,8 @@ class MoveLimits:
             radius=s.robot_radius,
             period=period,
             back_up=lattice,
+            approach=s.approach_velocity_scaling_dist,
+            approach_floor=s.min_approach_linear_velocity,
         )
 
 
@@ -265,10 +270,23 @@ class Move:
             return self._end(TIMEOUT, t)
         return None
 
+    def cruise(self, left: float) -> float:
+        """The speed (m/s) with ``left`` metres to go: ``speed``, falling in proportion within
+        the approach distance (not below its floor)."""
+        lim = self.lim
+        if lim.approach <= 0.0 or left >= lim.approach:
+            return lim.speed
+        return min(lim.speed, max(lim.approach_floor, lim.speed * max(left, 0.0) / lim.approach))
+
     def target(self) -> Cmd:
         """The velocity this move commands now (m/s): its direction at the speed, or towards
         its target (backing up: its start) from where the robot is."""
         v = self.lim.speed
+        if self.lim.approach > 0.0:
+            if self.backing:
+                v = self.cruise(math.hypot(self.x0 - self.x, self.y0 - self.y))
+            else:
+                v = self.cruise(self.remaining())
         if self.backing:
             ex, ey = self.x0 - self.x, self.y0 - self.y
             n = math.hypot(ex, ey)

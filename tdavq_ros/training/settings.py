@@ -72,6 +72,15 @@ class PlannerSettings:
         0.0, "m/s^2: the command ramps towards each move's velocity at this rate (0 = at once); "
         "stops are never ramped", ge=0.0, le=1e6, runtime=True,
     )  # fmt: skip
+    approach_velocity_scaling_dist: float = setting(
+        0.0, "m: within this of a move's end the speed falls in proportion to the distance "
+        "left, so a base arrives slowly instead of coasting past (0 = off; Nav2 RPP's name)",
+        ge=0.0, le=100.0, runtime=True,
+    )  # fmt: skip
+    min_approach_linear_velocity: float = setting(
+        0.05, "m/s: the least speed of an approach (Nav2 RPP's name and default)", gt=0.0,
+        le=100.0, runtime=True,
+    )  # fmt: skip
     move_target: str = setting(
         "auto", "where a move ends: step (one task step from where it began), lattice (the "
         "point of the lattice of task steps anchored at the trial's first pose nearest to one "
