@@ -162,6 +162,15 @@ SLIPS = [
         ),
     ),
     Slip(
+        "stall-on-any-motion",
+        "a base sliding along the wall it pushes into reads as moving, so the move goes on "
+        "(and the odometry drifts) until it times out",
+        "tdavq_ros/training/move.py",
+        "            v = self.along()\n",
+        "            v = self.speed()\n",
+        ("test/test_drive.py::test_a_base_sliding_along_the_wall_it_pushes_into_is_blocked",),
+    ),
+    Slip(
         "uncertain-pose-taken",
         "a lost robot's pose (std above max_pose_std) reaches the learner",
         "tdavq_ros/training/input_gate.py",

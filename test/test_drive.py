@@ -397,3 +397,20 @@ def test_an_approach_slows_the_base_in_proportion_to_what_is_left_not_below_its_
 
     assert overshoot(holo_limits()) > 0.07
     assert overshoot(lim) < 0.01
+
+
+def test_a_base_sliding_along_the_wall_it_pushes_into_is_blocked():
+    """Told north into a wall, the base slides east along it at 0.2 m/s (a heading a little
+    off): it moves, but makes no progress north, so it is blocked stall_time after it began;
+    one still moving south at 0.2 m/s (a reversal's momentum) is moving, not blocked."""
+    lim = MoveLimits.of(PlannerSettings(speed=0.5, stall_time=0.5), STEP, T)  # no back-up
+    for vx, vy, want in ((0.2, 0.0, BLOCKED), (0.0, -0.2, None)):
+        m = Move(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim)
+        out, k = None, 0
+        for k in range(1, 26):  # 0.5 s at 50 Hz
+            out = m.observe((vx * k * T, vy * k * T, 0.0), k * T)
+            if out is not None:
+                break
+        assert out == want, (vx, vy)
+        if want is not None:
+            assert k * T == pytest.approx(0.5)

@@ -5,11 +5,12 @@ At every control tick the move commands its velocity (clamped by ``max_speed``; 
 ramps it) until one of:
 
 - **reached**: the robot has gone ``reach`` of a task step along the move's direction;
-- **blocked**: over the last ``stall_time`` the robot stood still: its speed, estimated by least
-  squares over every pose in that window, stayed below ``min_progress`` steps per window. One
-  noisy reading decides nothing, and a robot still moving the other way (lag, the last move's
-  momentum, a late command) is not blocked: it is moving. Between the two thresholds (moving,
-  not yet there) the move goes on: a hysteresis band;
+- **blocked**: over the last ``stall_time`` the robot made no progress: its speed along the
+  move's direction (either way), estimated by least squares over every pose in that window,
+  stayed below ``min_progress`` steps per window. One noisy reading decides nothing, a robot
+  still moving the other way (lag, the last move's momentum, a late command) is not blocked:
+  it is moving; and one sliding along a wall it pushes into is blocked: it moves, but not on.
+  Between the two thresholds (moving, not yet there) the move goes on: a hysteresis band;
 - **timeout**: ``step_timeout`` has passed (treated as blocked, counted apart);
 - **blocked** at once (the peg) when the wrench pushes against the direction of motion harder
   than ``contact_force``;

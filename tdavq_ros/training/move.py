@@ -185,6 +185,14 @@ class Move:
         v = self._fit.slopes()
         return None if v is None else math.hypot(v[0], v[1])
 
+    def along(self) -> float | None:
+        """The least-squares speed (m/s) along the move's direction, either way, over the
+        window's poses; None with fewer than two. A base sliding along a wall it pushes into
+        makes no progress, though it moves; one still moving the other way (lag, a late
+        command) is moving, not blocked."""
+        v = self._fit.slopes()
+        return None if v is None else abs(v[0] * self.dx + v[1] * self.dy)
+
     def travel(self) -> float:
         """The direction of travel (rad, the pose's frame)."""
         return math.atan2(self.dy, self.dx)
@@ -230,7 +238,7 @@ class Move:
         self._fit.add(rel, x, y)
         self._fit.trim(rel - lim.stall_time)
         if t - self.t_drive >= lim.stall_time * (1.0 - _EPS):
-            v = self.speed()
+            v = self.along()
             if v is not None and v * lim.stall_time < lim.min_progress * lim.step:
                 return BLOCKED
         return self.timed_out(t)
