@@ -1,15 +1,17 @@
 """The planner learning through a real base's motion, side by side with the ideal sim.
 
     python bench/bench_dynamics.py [--task open_maze] [--trials 600] [--seed 0] [--rows ...]
-                                   [--against ideal]
+                                   [--against ideal] [--jobs 2] [--set ROW:KEY=VALUE ...]
 
 Each row runs the sim and the planner as real processes on loopback DDS, the sim either ideal
 or a realistic base: holonomic (a first-order velocity lag in control periods, 1 % or 5 % pose
 noise of a task step, ``max_speed`` at half the default speed, a command latency) or
 differential (a unicycle that takes ``linear.x`` and ``angular.z`` only: lag on both, angular
 acceleration limits, wheel slip, yaw noise; the planner with ``drive: differential`` at a
-robot's speed). Rows run in lock-step (deterministic, as fast as messages go) unless they run
-free (``mode: freerun`` at a real-time factor, the planner on sim time as beside Gazebo).
+robot's speed; with a scanner on `range`, the ``scan`` rows). Rows run in lock-step
+(deterministic, as fast as messages go, whatever else the machine does) unless they run free
+(``mode: freerun`` at a real-time factor, the planner on sim time as beside Gazebo: run those
+on a quiet machine). ``--jobs`` runs rows side by side after the reference.
 
 Every row starts its trials at the same cells: the sim draws them on a stream of their own,
 and the sim's ``~/starts`` are compared with the reference row's (``--against``). Printed per

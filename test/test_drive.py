@@ -414,3 +414,145 @@ def test_a_base_sliding_along_the_wall_it_pushes_into_is_blocked():
         assert out == want, (vx, vy)
         if want is not None:
             assert k * T == pytest.approx(0.5)
+
+
+# -- each command against a formula computed here (the motion area's mutation run) ----------
+
+
+def pursuit(px, py, x, y, h, v, wmax):
+    """Pure pursuit from (x, y) heading h to the point (px, py): v 2 y_l / d^2, clamped."""
+    c, s = math.cos(h), math.sin(h)
+    lx, ly = (px - x) * c + (py - y) * s, -(px - x) * s + (py - y) * c
+    return min(max(v * 2 * ly / (lx * lx + ly * ly), -wmax), wmax)
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_a_differential_drive_command_pursues_a_point_half_a_step_along_its_line(reverse):
+    """From a start off the lattice to a lattice target off the compass line: the move faces
+    the line to the target (or, reversing, its back), and in the drive phase commands
+    (sign x speed, 0, pure pursuit of the point half a step beyond the robot's projection on
+    that line); backing up, (-sign x speed, 0, pursuit of the start, heading reversed)."""
+    rng = np.random.default_rng(4)
+    lim = limits(allow_reversing=reverse)
+    start, target = np.array([1.1, 0.9]), (1.6, 1.0)  # east, and 0.1 m up
+    yaw0 = math.pi if reverse else 0.05  # reversing: facing west, told east
+    m = DiffMove(1, (1.0, 0.0), (*start, yaw0), 0.0, lim, target)
+    line = (np.array(target) - start) / np.linalg.norm(np.array(target) - start)
+    heading = math.atan2(line[1], line[0])
+    assert m.path_heading() == pytest.approx(heading)
+    assert m.face == pytest.approx(wrap(heading + (math.pi if reverse else 0.0)))
+    assert m.sign == (-1.0 if reverse else 1.0)
+    for _ in range(20):
+        x, y = start + line * rng.uniform(0, 0.4) + rng.normal(0, 0.03, 2)
+        yaw = m.face + rng.normal(0, 0.05)
+        m.turning = False
+        m.observe((x, y, yaw), 1.0)
+        along = (np.array([x, y]) - start) @ line
+        px, py = start + line * (along + 0.5 * STEP)
+        h = yaw + (math.pi if reverse else 0.0)
+        v, vy, w = m.target()
+        assert v == pytest.approx(m.sign * lim.speed) and vy == 0.0
+        assert w == pytest.approx(pursuit(px, py, x, y, h, lim.speed, lim.angular_speed))
+    m.backing = True
+    v, vy, w = m.target()
+    assert v == pytest.approx(-m.sign * lim.speed) and vy == 0.0
+    h = m.yaw + (0.0 if reverse else math.pi)
+    assert w == pytest.approx(pursuit(*start, m.x, m.y, h, lim.speed, lim.angular_speed))
+
+
+def test_a_turn_slows_by_its_angular_acceleration_and_the_period():
+    """Turning: angular.z = sign(err) min(rotate_to_heading_angular_vel, |err| / period,
+    sqrt(2 max_angular_accel |err|)), the last term only with an acceleration set."""
+    for accel in (0.0, 0.5, 3.2):
+        lim = limits(max_angular_accel=accel)
+        for err in (2.0, 0.8, 0.3, -0.15, -1.2):
+            m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, math.pi / 2 - err), 0.0, lim)
+            want = min(1.8, abs(err) / T)
+            if accel:
+                want = min(want, math.sqrt(2 * accel * abs(err)))
+            assert m.turning
+            assert m.target() == pytest.approx((0.0, 0.0, math.copysign(want, err)))
+
+
+def test_a_slow_steady_turn_is_not_blocked_and_a_slower_one_is():
+    """The turn's window: 3 quarter turns at 1.8 rad/s (2.62 s); blocked below min_progress
+    (0.1) of a quarter turn over it, a rate of 0.06 rad/s: at 0.1 rad/s the base turns on, at
+    0.03 it is turn_blocked. The turned angle is unwrapped across the +-pi seam. A first pose
+    that comes only after the window gives no rate yet: not blocked."""
+    lim = limits()
+    for rate, want in ((0.1, None), (0.03, TURN_BLOCKED), (-0.1, None)):
+        m = DiffMove(3, (-1.0, 0.0), (0.0, 0.0, 3.0), 0.0, lim)  # west: a slow turn across pi
+        out = None
+        for k in range(1, 150):
+            out = m.observe((0.0, 0.0, wrap(3.0 - rate * k * T)), k * T)
+            if out is not None:
+                break
+        assert out == want, rate
+    late = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim)
+    assert late.observe((0.0, 0.0, 0.0), 3.0) is None  # one sample: no slope
+
+
+def test_a_holonomic_lattice_command_points_at_its_target_and_a_back_up_at_its_start():
+    """Towards the target from where the robot is, at the speed (slowed within the approach);
+    at the target, the direction; backing up, towards the start, stopping there; no turn."""
+    lim = holo_limits(approach_velocity_scaling_dist=0.2)
+    m = Move(1, (1.0, 0.0), (0.0, 0.1, 0.0), 0.0, lim, target=(0.5, 0.0))
+    for x, y in ((0.0, 0.1), (0.1, 0.05), (0.35, 0.02)):
+        m.observe((x, y, 0.0), 1.0)
+        e = np.array([0.5 - x, 0.0 - y])
+        left = e @ np.array([1.0, 0.0])
+        v = 0.5 if left >= 0.2 else max(0.05, 0.5 * left / 0.2)
+        assert m.remaining() == pytest.approx(left)
+        assert m.target() == pytest.approx((*(v * e / np.linalg.norm(e)), 0.0))
+    m.x, m.y = 0.5, 0.0  # there: the direction (a speed of the floor)
+    assert m.target() == pytest.approx((0.05, 0.0, 0.0))
+    m.backing, m.x, m.y = True, 0.4, 0.1
+    e = np.array([0.0 - 0.4, 0.1 - 0.1])
+    assert m.target() == pytest.approx((*(0.5 * e / 0.4), 0.0))
+    m.x, m.y = 0.1, 0.1  # 0.1 m from home: within the approach, 0.25 m/s
+    assert m.target() == pytest.approx((-0.25, 0.0, 0.0))
+    m.x, m.y = 0.0, 0.1
+    assert m.target() == STOP
+    step = Move(0, (0.0, 1.0), (0.0, 0.0), 0.0, MoveLimits.of(PlannerSettings(speed=0.5), STEP, T))
+    step.observe((0.0, 0.2), 1.0)
+    assert step.remaining() == pytest.approx(0.3) and step.target() == (0.0, 0.5, 0.0)
+
+
+def test_a_lattice_move_that_times_out_away_from_its_start_backs_up_and_then_says_so():
+    lim = holo_limits(step_timeout=0.5)
+    m = Move(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.0, 0.5))
+    assert m.observe((0.0, 0.2, 0.0), 0.5) is None and m.backing  # timed out 0.2 m on
+    assert m.result == TIMEOUT and m.t_back == 0.5
+    assert m.timed_out(0.9) is None and m.timed_out(1.0) == TIMEOUT  # its own step_timeout
+    assert m.observe((0.0, 0.04, 0.0), 0.7) == TIMEOUT  # home within 0.05 m
+
+
+def test_a_scan_keeps_a_return_at_range_max_and_refuses_a_garbage_increment():
+    sc = Scan(0.0, 0.1, 0.1, 2.0, [2.0, 2.0001])  # at range_max, and just past it
+    assert len(sc) == 1 and sc.ahead(0.0, 0.05) == pytest.approx(2.0)
+    assert len(Scan(0.0, math.nan, 0.1, 2.0, [1.0, 1.0])) == 0
+    assert len(Scan(math.inf, 0.1, 0.1, 2.0, [1.0, 1.0])) == 0
+
+
+def test_a_two_number_pose_is_read_with_a_heading_of_zero():
+    """Headless poses have no yaw: a scan is then read as the world's frame."""
+    holo = MoveLimits.of(PlannerSettings(stop_distance=0.35, robot_radius=0.15), STEP, T)
+    m = Move(1, (1.0, 0.0), (0.0, 0.0), 0.0, holo)
+    assert m.yaw == 0.0
+    ahead = Scan(-0.1, 0.1, 0.05, 10.0, [0.3] * 3)  # a wall 0.3 m along the scanner's x
+    assert m.obstructed(ahead)
+
+
+def test_a_differential_move_reads_its_scan_at_the_drive_start_and_while_it_drives():
+    """No scan when it began (so nothing stopped it before the turn); at the drive's start a
+    wall 0.55 m along its line, beyond stop_distance (0.35) but within robot_radius (0.15) of
+    its end (0.5 m on): an obstacle before the first forward command. Driving, a wall that
+    comes within stop_distance: an obstacle then."""
+    lim = limits(stop_distance=0.35, robot_radius=0.15)
+    wall = lambda d: Scan(-0.1, 0.1, 0.05, 10.0, [d] * 3)  # noqa: E731 (ahead of the scanner)
+    m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim)  # facing east, told north
+    assert m.turning and m.observe((0.0, 0.0, 0.5), 0.5) is None
+    assert m.observe((0.0, 0.0, math.pi / 2), 1.0, None, wall(0.55)) == OBSTACLE
+    d = DiffMove(0, (0.0, 1.0), (0.0, 0.0, math.pi / 2), 0.0, lim)  # facing north: drives
+    assert not d.turning and d.observe((0.0, 0.1, math.pi / 2), 0.2, None, wall(0.9)) is None
+    assert d.observe((0.0, 0.2, math.pi / 2), 0.4, None, wall(0.34)) == OBSTACLE
