@@ -137,7 +137,8 @@ def test_a_turn_that_makes_no_progress_ends_turn_blocked_after_its_window():
     m, robot = Motion(lim, COMPASS), Unicycle(1.0, 1.0, 0.0, turns=False)
     out, t, _ = drive(m, robot, 0)
     assert out == TURN_BLOCKED
-    assert t - 1.0 == pytest.approx(lim.turn_stall_time, abs=T + 1e-9)
+    first = math.ceil(lim.turn_stall_time * (1 - 1e-9) / T - 1e-9) * T  # the first pose past it
+    assert t - 1.0 == pytest.approx(first, abs=1e-9)
 
 
 def test_a_slow_turn_is_not_blocked_and_a_drive_into_a_wall_is_blocked_from_its_own_start():
@@ -556,3 +557,106 @@ def test_a_differential_move_reads_its_scan_at_the_drive_start_and_while_it_driv
     d = DiffMove(0, (0.0, 1.0), (0.0, 0.0, math.pi / 2), 0.0, lim)  # facing north: drives
     assert not d.turning and d.observe((0.0, 0.1, math.pi / 2), 0.2, None, wall(0.9)) is None
     assert d.observe((0.0, 0.2, math.pi / 2), 0.4, None, wall(0.34)) == OBSTACLE
+
+
+def test_more_edges_of_a_move_each_against_a_hand_computed_value():
+    """A differential move's decision names its action; reaching a lattice target 0.6 of a step
+    off takes 0.6 x 0.9... of a step more; reversing from a base facing south; exactly 90
+    degrees off is not behind; an asymmetric anchor; a diagonal peg move that moves along its
+    direction is not stalled; the approach on a differential back-up; home counts both axes;
+    a holonomic move reads a three-number pose's yaw; stop_distance 0 reads no scan; north
+    moves' remaining and back-up commands."""
+    from tdavq_ros.training.motion import Decision, lattice_target
+
+    got = []
+    m = Motion(limits(), COMPASS, got.append)
+    m.start(2, np.array([0.0, 0.0, -math.pi / 2]), 1.0)  # south, facing south
+    m.ended(REACHED, 2.0, trial=4)
+    assert got == [Decision(1.0, 2.0, 2, REACHED, 0.0, 4, 0.0)]
+    # a target 0.6 step east (0.3 m): reached at 0.3 - 0.05, not at 0.45 of one step
+    d = DiffMove(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, limits(), target=(0.3, 0.0))
+    assert d.observe((0.24, 0.0, 0.0), 0.5) is None
+    assert d.observe((0.26, 0.0, 0.0), 0.6) == REACHED
+    # reversing: facing south, told north; facing east, told north (90 degrees: not behind)
+    r = DiffMove(0, (0.0, 1.0), (0.0, 0.0, -math.pi / 2), 0.0, limits(allow_reversing=True))
+    assert r.sign == -1.0 and not r.turning and r.face == pytest.approx(-math.pi / 2)
+    q = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, limits(allow_reversing=True))
+    assert q.sign == 1.0 and q.turning
+    assert lattice_target((1.0, 0.3), (1.0, 0.0), 0.5, (0.1, 0.3)) == pytest.approx((1.6, 0.3))
+    # the peg's diagonal: along it at 0.42 m/s is progress (0.085 m of a needed 0.05 per window)
+    peg = Move(1, (math.sqrt(0.5), math.sqrt(0.5)), (0.0, 0.0), 0.0,
+               MoveLimits.of(PlannerSettings(speed=0.5, stall_time=0.2), STEP, T))  # fmt: skip
+    for k in range(1, 12):
+        out = peg.observe((0.3 * k * T, 0.3 * k * T), k * T)
+    assert out is None and peg.along() == pytest.approx(0.3 * math.sqrt(2))
+    # a differential back-up with the approach: slower as it nears its start
+    lim = MoveLimits(**{**limits(approach_velocity_scaling_dist=0.2).__dict__, "back_up": True})
+    b = DiffMove(0, (0.0, 1.0), (1.0, 2.0, math.pi / 2), 0.0, lim, target=(1.0, 2.5))
+    b.backing, b.x, b.y, b.yaw = True, 1.06, 2.08, math.pi / 2  # 0.1 m from home
+    assert b.target()[0] == pytest.approx(-0.5 * 0.1 / 0.2)
+    b.turning = False
+    b.backing, b.x, b.y = False, 1.0, 2.4  # driving, 0.1 m short of its end
+    assert b.target()[0] == pytest.approx(0.5 * 0.1 / 0.2)
+    hb = Move(0, (0.0, 1.0), (1.0, 2.0, 0.0), 0.0,
+              holo_limits(approach_velocity_scaling_dist=0.2), target=(1.0, 2.5))  # fmt: skip
+    hb.backing, hb.x, hb.y = True, 1.06, 2.08  # 0.1 m from home: half speed, towards it
+    assert hb.target() == pytest.approx((-0.6 * 0.25, -0.8 * 0.25, 0.0))
+    h = Move(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, holo_limits())
+    h.x, h.y = 0.04, 0.0
+    assert h.home()
+    h.x, h.y = 0.06, 0.0
+    assert not h.home()
+    # a holonomic move reads the yaw of a three-number pose for its scan
+    holo = MoveLimits.of(PlannerSettings(stop_distance=0.35, robot_radius=0.15), STEP, T)
+    mv = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, holo)
+    mv.observe((0.01, 0.0, math.pi / 2), T)
+    assert mv.yaw == pytest.approx(math.pi / 2)
+    ahead = Scan(-0.1, 0.1, 0.05, 10.0, [0.3] * 3)  # 0.3 m along the scanner's x: north now
+    assert not mv.obstructed(ahead)
+    off = Move(1, (1.0, 0.0), (0.0, 0.0, 0.0), 0.0, holo_limits())  # stop_distance 0
+    assert not off.obstructed(ahead, starting=True)
+    # north moves: remaining along y, the back-up towards the start along y
+    n = Move(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, holo_limits(), target=(0.1, 0.5))
+    n.observe((0.02, 0.2, 0.0), 1.0)
+    assert n.remaining() == pytest.approx(0.3)
+    n.backing, n.x, n.y = True, 0.0, 0.3
+    assert n.target() == pytest.approx((0.0, -0.5, 0.0))
+    at = Move(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, holo_limits(), target=(0.0, 0.5))
+    at.x, at.y = 0.0, 0.5
+    assert at.target() == pytest.approx((0.0, 0.5, 0.0))
+
+
+def test_the_angular_ramp_is_at_once_without_an_acceleration_and_limited_with_one():
+    from tdavq_ros.training.move import ramped_turn
+
+    assert ramped_turn(1.5, 0.0, 0.1, 0.0) == 1.5
+    assert ramped_turn(1.5, 0.0, 0.1, 0.5) == pytest.approx(0.05)
+    assert ramped_turn(-1.5, 0.2, 0.1, 0.5) == pytest.approx(0.15)
+    m = Motion(limits(max_angular_accel=0.0), COMPASS)
+    v = m.start(1, np.array([0.0, 0.0, math.pi / 2]), 0.0)  # facing north, told east: at once
+    assert v[2] == pytest.approx(-1.8)
+
+
+def test_a_lattice_move_that_times_out_or_meets_an_obstacle_at_its_drive_start_backs_up():
+    """A slow turn that outlasts step_timeout, the base having coasted 0.1 m meanwhile: the
+    timeout at the drive's start backs it up, and the back-up's own timeout ends it; likewise
+    an obstacle seen at the drive's start."""
+    lim = MoveLimits(**{**limits(step_timeout=0.5).__dict__, "back_up": True})
+    d = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.0, 0.5))
+    assert d.observe((0.1, 0.0, 0.5), 0.3) is None  # turning, coasting east
+    assert d.observe((0.1, 0.0, math.pi / 2), 0.6) is None and d.backing
+    assert d.result == TIMEOUT and d.timed_out(1.1) == TIMEOUT
+    lim = MoveLimits(**{**limits(stop_distance=0.35, robot_radius=0.15).__dict__, "back_up": True})
+    o = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.0, 0.5))
+    wall = Scan(-0.1, 0.1, 0.05, 10.0, [0.5] * 3)
+    assert o.observe((0.1, 0.0, math.pi / 2), 0.3, None, wall) is None and o.backing
+    assert o.result == OBSTACLE and o.timed_out(0.3 + lim.step_timeout) == OBSTACLE
+
+
+def test_a_wedged_turn_is_blocked_exactly_when_its_window_has_passed():
+    """stall_time 0.5 s (25 periods): the turn's window holds every sample from the start, all
+    at no turn: turn_blocked at 0.5 s, not a period later."""
+    lim = limits(stall_time=0.5)
+    m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim)
+    outs = [m.observe((0.0, 0.0, 0.0), k * 0.02) for k in range(1, 27)]
+    assert outs.index(TURN_BLOCKED) == 24  # the 25th pose, at 0.5 s

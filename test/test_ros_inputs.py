@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 
@@ -81,3 +81,10 @@ def test_a_scan_keeps_its_geometry_and_its_valid_beams():
     assert sc.ahead(-math.pi / 2, 0.1) == pytest.approx(1.0)  # to the right
     assert sc.ahead(math.pi / 2, 0.1) == pytest.approx(2.0)
     assert sc.ahead(0.0, 0.1) == math.inf
+
+
+def test_a_wrench_gives_the_planar_force_and_the_moment_about_z():
+    m = WrenchStamped()
+    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = 1.5, -2.0, 9.0
+    m.wrench.torque.x, m.wrench.torque.z = 7.0, 0.25
+    assert inputs.wrench_in(m).tolist() == [1.5, -2.0, 0.25]
