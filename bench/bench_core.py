@@ -3,7 +3,8 @@
 The learner is given a fixed codebook (appends disabled via a huge chi) and driven by a random
 walk whose step is a fraction of the typical cell size, so that, as in the mazes, most steps stay
 inside the current cell and some cross into another (a TD update). Each step is timed alone with
-perf_counter_ns; the figures are per step and include input validation.
+perf_counter_ns; the figures are per step and include input validation. The "500 grown" rows
+build the codebook by appends, as a run does (storage with spare capacity), not whole.
 
     python bench/bench_core.py [--steps N]
 """
@@ -16,9 +17,14 @@ import time
 import numpy as np
 
 from tdavq_ros.core import TDAVQ, LearnerConfig
+from tdavq_ros.core.quantizer import Codebook
 
 
-def bench(m: int, dim: int, n_actions: int, steps: int, seed: int = 0) -> dict[str, float]:
+def bench(
+    m: int, dim: int, n_actions: int, steps: int, seed: int = 0, grown: bool = False
+) -> dict[str, float]:
+    """``grown``: the codebook built by appends, as a run grows it (its storage has spare
+    capacity), instead of whole by ``from_arrays``."""
     rng = np.random.default_rng(seed)
     cw = rng.uniform(0.0, 1.0, (m, dim))
     cell = m ** (-1.0 / dim)  # typical codeword spacing in the unit box
@@ -32,6 +38,11 @@ def bench(m: int, dim: int, n_actions: int, steps: int, seed: int = 0) -> dict[s
         epsilon_schedule="constant",
     )
     a = TDAVQ.from_arrays(cfg, cw, rng.normal(size=(m, n_actions)), seed=seed)
+    if grown:
+        cb = Codebook(dim)  # from 64 rows, doubling as it fills
+        for c in a.codebook.codewords:
+            cb.append(c)
+        a.codebook = cb
     xs = np.clip(np.cumsum(rng.normal(0, 0.15 * cell, (steps, dim)), axis=0) + 0.5, 0, 1)
     gs = rng.normal(size=steps).tolist()
     bumps = (rng.random(steps) < 0.02).tolist()
@@ -69,6 +80,12 @@ def main() -> None:
                     f"{m:>9} {dim:>3} {n_actions:>7} {r['median_us']:>10.2f} "
                     f"{r['p99_us']:>8.2f} {r['td_frac']:>8.1%}"
                 )
+    for dim, n_actions in ((2, 4), (5, 8)):
+        r = bench(500, dim, n_actions, args.steps, grown=True)
+        print(
+            f"{'500 grown':>9} {dim:>3} {n_actions:>7} {r['median_us']:>10.2f} "
+            f"{r['p99_us']:>8.2f} {r['td_frac']:>8.1%}"
+        )
     print("target: median <= 5 µs per step at 500 codewords")
 
 

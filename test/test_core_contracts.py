@@ -252,6 +252,76 @@ def test_the_nearest_codeword_is_the_in_order_argmin_with_ties_to_the_lowest_ind
                 assert cb._dist2_all(xs).tolist() == d2
 
 
+def _in_order_argmin(rows: list[list[float]], xs: list[float]) -> int:
+    d2 = [sum((a - b) * (a - b) for a, b in zip(xs, c)) for c in rows]
+    return d2.index(min(d2))
+
+
+def test_the_neighbour_shortcut_finds_a_tie_at_exactly_twice_the_hints_distance():
+    """By hand, 1-D: c0 = 2, c1 = 0 (the hint), c2 = 10. x = 1 is 1 from both c0 and c1; its
+    distance to the hint is not inside c1's shortcut ball (half of 2, squared: 1, not < 1), so
+    the neighbours of c1 within 2 |x - c1| = 2 are checked: c0 at exactly 2, a tie that goes to
+    the lower index. A smaller radius, a strict radius test or ties to the higher index answer
+    1."""
+    cb = Codebook(1)
+    for v in (2.0, 0.0, 10.0):
+        cb.append([v])
+    assert cb.nearest([1.0], 1) == 0
+    assert cb.nearest([1.0], 0) == 0  # from the other side, c1 ties and is higher
+    assert cb.nearest([0.9], 1) == 1 and cb.nearest([1.1], 1) == 0
+
+
+def test_hinted_searches_match_the_in_order_argmin_everywhere(monkeypatch):
+    """Every hint, queries near ties (half way between two codewords), on top of a codeword,
+    and between clusters; duplicated codewords; lists cut short (NEIGHBOURS 3: the nearest lies
+    beyond a hint's kept neighbours) and long ones; a codebook grown by appends, replaced
+    whole, and grown in place as the fast path's kernel does. Expected: the plain-Python
+    in-order argmin, ties to the lowest index."""
+    from tdavq_ros.core import quantizer
+
+    for keep in (3, quantizer.NEIGHBOURS):
+        monkeypatch.setattr(quantizer, "NEIGHBOURS", keep)
+        for dim in (1, 2, 3, 5):
+            rng = np.random.default_rng(10 * dim + keep)
+            cw = np.concatenate(
+                [rng.normal(size=(30, dim)), 5.0 + 0.01 * rng.normal(size=(12, dim))]
+            )
+            cw[7] = cw[3]  # a duplicate: 3 answers, never 7
+            rows = cw.tolist()
+            grown, whole = Codebook(dim, capacity=2), Codebook(dim)
+            for p in cw:
+                grown.append(p)
+            whole.replace_all(cw)
+            queries = [(cw[i] + cw[j]) / 2 for i, j in rng.integers(len(cw), size=(60, 2))]
+            queries += [cw[i] + 1e-9 * rng.normal(size=dim) for i in range(len(cw))]
+            queries += [2.5 + rng.normal(size=dim) for _ in range(40)]
+            for x in queries:
+                xs = x.tolist()
+                want = _in_order_argmin(rows, xs)
+                for h in range(len(cw)):
+                    assert grown.nearest(xs, h) == want, (keep, dim, h)
+                    assert whole.nearest(x, h) == want, (keep, dim, h)
+            # a merge replaces the codewords whole, here as many again in another order
+            grown.replace_all(cw[::-1])
+            for x in queries[::5]:
+                for h in (0, 9, len(cw) - 1):
+                    assert grown.nearest(x, h) == _in_order_argmin(rows[::-1], x.tolist())
+            # the kernel grows a codebook in its own storage and hands back m (td_runs)
+            kernel = Codebook(dim, capacity=len(cw))
+            for p in cw[:20]:
+                kernel.append(p)
+            assert kernel.nearest(queries[0], 0) == _in_order_argmin(rows[:20], queries[0].tolist())
+            kernel._c[20:] = cw[20:]
+            kernel._cols[:, 20:] = cw[20:].T
+            kernel._rows.extend(rows[20:])
+            kernel.m = len(cw)
+            kernel._half2l = whole._half2[: len(cw)].tolist()
+            kernel._refresh_views()
+            for x in queries:
+                for h in (0, 21, len(cw) - 1):
+                    assert kernel.nearest(x, h) == _in_order_argmin(rows, x.tolist())
+
+
 def test_a_codebook_keeps_its_codewords_in_storage_it_is_handed():
     """set_storage (the fast path hands back arrays its kernel grew): the same codewords, the
     same answers, and appends after it land in the new storage."""

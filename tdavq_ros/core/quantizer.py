@@ -8,17 +8,33 @@ units. Ties in the nearest-neighbour rule (Eq. 6) go to the lowest index.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
+
+#: neighbours kept per codeword, nearest first, for the search's second shortcut
+NEIGHBOURS = 32
+#: squared-distance work (candidates x dimensions) up to which that shortcut checks the
+#: candidates in plain Python rather than searching all m codewords with NumPy
+SHORTCUT_WORK = 24
+#: relative margin on the shortcut's radius: computed squared distances are within
+#: (dim + 2) * 2^-53 of the exact ones (each operation is rounded once, the terms are >= 0)
+RADIUS_MARGIN = 1e-9
 
 
 class Codebook:
     """A growable set of codewords with an exact nearest-neighbour query.
 
-    ``nearest(xs, hint)`` first tries the hint (usually the current cell): if xs lies strictly
-    within half the distance from the hint's codeword to its own nearest neighbour, no other
-    codeword can be nearer (triangle inequality), so the O(m) search is skipped. The answer is
-    the same as brute force in every case; only the cost changes.
+    ``nearest(xs, hint)`` first tries the hint h (usually the current cell): if xs lies strictly
+    within half the distance from h's codeword to its own nearest neighbour, no other
+    codeword can be nearer (triangle inequality), so the O(m) search is skipped. Failing that,
+    a codeword j at least as near to xs as h is within twice |xs - h| of h (|h - j| <= |h - xs|
+    + |xs - j| <= 2 |xs - h|): with each codeword's ``NEIGHBOURS`` nearest kept sorted
+    (``_neighbours``), the candidates are those within that radius (plus ``RADIUS_MARGIN``,
+    far more than rounding can move a distance), checked one by one when they are few; the
+    O(m) search runs only when they are many or the list ends inside the radius. The answer
+    is the same as brute force in every case, ties to the lowest index included; only the
+    cost changes (at 500 codewords in 2-D the learner's step took 0.6x the time).
 
     The search compares exact squared distances, summed over the dimensions in order: the
     codewords are also kept by dimension (``_cols``, one row each), and NumPy adds the rows of
@@ -34,13 +50,13 @@ class Codebook:
         cap = max(capacity, 1)
         self._c = np.zeros((cap, self.dim))
         self._cols = np.zeros((self.dim, cap))  # the codewords by dimension
-        self._d = np.zeros((self.dim, cap))  # scratch: the squared differences
         self._x = np.zeros((self.dim, 1))  # scratch: the query as a column
         self._half2 = np.full(cap, np.inf)  # (nn distance / 2)^2 per codeword
         self._tmp = np.zeros(cap)  # scratch: the distances
         self._rows: list[list[float]] = []  # the codewords as Python lists, for dist2
         self._half2l: list[float] = []  # _half2 as Python floats
         self.m = 0
+        self._clear_neighbours()
         self._refresh_views()
 
     # -- queries -------------------------------------------------------------------------------
@@ -54,11 +70,38 @@ class Codebook:
     def nearest(self, xs: np.ndarray | list[float], hint: int = -1) -> int:
         """Index of the codeword nearest to xs (scaled); -1 for an empty codebook."""
         m = self.m
-        if 0 <= hint < m and self.dist2(hint, xs) < self._half2l[hint]:
-            return hint
+        if 0 <= hint < m:
+            d2h = self.dist2(hint, xs)
+            if d2h < self._half2l[hint]:
+                return hint
+            j = self._near_hint(xs, hint, d2h)
+            if j >= 0:
+                return j
         if m <= 1:
             return m - 1
         return int(self._dist2_all(xs).argmin())
+
+    def _near_hint(self, xs: np.ndarray | list[float], h: int, d2h: float) -> int:
+        """The nearest codeword found among the neighbours of h within twice |xs - h| (the
+        class's second shortcut), or -1 when that cannot settle it cheaply."""
+        if self._nb_m != self.m:
+            self._sync_neighbours()
+        r2 = 4.0 * d2h * (1.0 + RADIUS_MARGIN)
+        if not r2 > 1e-250:  # near underflow (or NaN): rounding is no longer relative
+            return -1
+        nd = self._nb_d2[h]
+        k = bisect_right(nd, r2)
+        if k * self.dim > SHORTCUT_WORK or (k == len(nd) and k < self.m - 1):
+            return -1
+        best, bi = d2h, h
+        rows = self._rows
+        for j in self._nb_ix[h][:k]:
+            d2 = 0.0
+            for a, b in zip(xs, rows[j]):
+                d2 += (a - b) * (a - b)
+            if d2 < best or (d2 == best and j < bi):
+                best, bi = d2, j
+        return bi
 
     def dist2(self, i: int, xs: np.ndarray | list[float]) -> float:
         """Squared distance from codeword i to xs, in plain Python (cheaper at these sizes)."""
@@ -69,14 +112,25 @@ class Codebook:
 
     def _dist2_all(self, xs: np.ndarray | list[float]) -> np.ndarray:
         """Squared distances from xs to the m codewords, each summed over the dimensions in
-        order (NumPy reduces a non-contiguous axis row by row); scratch, valid until the next
-        call."""
-        cols, d, t = self._views
+        order: ``t = (c_0 - x_0)^2 + (c_1 - x_1)^2``, then ``t += (c_k - x_k)^2`` for k = 2,
+        3, ..., one row of the m codewords' squared differences at a time (the order of plain
+        Python's ``sum``); scratch, valid until the next call. On contiguous copies made at
+        each change (``_refresh_views``): NumPy's reduce of a strided (dim, m) view, used
+        before, took 1.5-2x as long, and its reduce of a contiguous one is not always
+        sequential (3 of 170 shapes up to 17 dimensions differed from Python's sum)."""
+        cols, d, rows, t = self._views
         x = self._x
         x[:, 0] = xs
         np.subtract(cols, x, out=d)
         np.multiply(d, d, out=d)
-        return np.add.reduce(d, axis=0, out=t)
+        if len(rows) == 1:
+            t[:] = rows[0]
+            return t
+        add = np.add
+        add(rows[0], rows[1], out=t)
+        for r in rows[2:]:
+            add(t, r, out=t)
+        return t
 
     # -- changes -------------------------------------------------------------------------------
     def append(self, xs: np.ndarray | list[float]) -> int:
@@ -112,6 +166,7 @@ class Codebook:
             self._half2[: self.m] = d2.min(axis=1) / 4.0
         self._rows = cw.tolist()
         self._half2l = self._half2[: self.m].tolist()
+        self._clear_neighbours()
         self._refresh_views()
 
     def set_storage(self, c: np.ndarray, half2: np.ndarray) -> None:
@@ -123,17 +178,51 @@ class Codebook:
         self._cols[:, :m] = c[:m].T
         self._refresh_views()
 
+    def _clear_neighbours(self) -> None:
+        self._nb_d2: list[list[float]] = []  # per codeword: squared distances, ascending
+        self._nb_ix: list[list[int]] = []  # ... and the neighbours they are to
+        self._nb_last: list[float] = []  # the farthest kept, inf while fewer than NEIGHBOURS
+        self._nb_m = 0  # the codewords the lists cover (the fast path grows m in its kernel)
+
+    def _sync_neighbours(self) -> None:
+        """Bring the neighbour lists up to the m codewords, one new codeword at a time."""
+        if self._nb_m > self.m:
+            self._clear_neighbours()
+        c, nb_d2, nb_ix, last = self._c, self._nb_d2, self._nb_ix, self._nb_last
+        for n in range(self._nb_m, self.m):
+            diff = c[:n] - c[n]
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            order = np.argsort(d2, kind="stable")[:NEIGHBOURS]
+            nb_d2.append(d2[order].tolist())
+            nb_ix.append(order.tolist())
+            last.append(nb_d2[n][-1] if len(order) == NEIGHBOURS else math.inf)
+            if n:
+                for i in np.flatnonzero(d2 < np.array(last[:n])).tolist():
+                    nd, ni, v = nb_d2[i], nb_ix[i], float(d2[i])
+                    pos = bisect_right(nd, v)
+                    nd.insert(pos, v)
+                    ni.insert(pos, n)
+                    if len(nd) > NEIGHBOURS:
+                        nd.pop()
+                        ni.pop()
+                    if len(nd) == NEIGHBOURS:
+                        last[i] = nd[-1]
+        self._nb_m = self.m
+
     def _allocate(self, cap: int) -> None:
         self._c = np.zeros((cap, self.dim))
         self._cols = np.zeros((self.dim, cap))
-        self._d = np.zeros((self.dim, cap))
         self._half2 = np.full(cap, np.inf)
         self._tmp = np.zeros(cap)
 
     def _refresh_views(self) -> None:
-        """Slices of the first m codewords, made once per change (a slice costs ~0.2 us)."""
+        """What a search reads, made once per change (a slice costs ~0.2 us): the first m
+        codewords by dimension as one contiguous (dim, m) array, a contiguous scratch of that
+        shape and its rows, and the distances' scratch."""
         m = self.m
-        self._views = (self._cols[:, :m], self._d[:, :m], self._tmp[:m])
+        cols = np.ascontiguousarray(self._cols[:, :m])
+        d = np.empty_like(cols)
+        self._views = (cols, d, tuple(d), self._tmp[:m])
 
     def _grow(self) -> None:
         c, cols, half2, m = self._c, self._cols, self._half2, self.m
