@@ -24,7 +24,7 @@ from .online_status import OK, WARN, Status
 #: Why an input message was rejected (counted per reason in /diagnostics).
 REASONS = ("nan", "frame", "orientation", "uncertain", "stale", "future", "order", "workspace",
            "wrench", "learner")  # fmt: skip
-#: what a pose holds (``nodes/ros_io.planar_pose``): position (m), yaw (rad), the orientation
+#: what a pose from the node holds (``nodes/inputs.pose_in``): position (m), yaw (rad), the orientation
 #: quaternion's squared norm, the position's standard deviation (m)
 POSE = ("x", "y", "yaw", "q_norm2", "std")
 #: how far from 1 a quaternion's squared norm may be (float32 drivers are within 1e-6)
@@ -66,7 +66,7 @@ class InputGate:
         if name != "range":  # a scan's frame is the scanner's, its beams judged one by one
             if frame != self.frame:
                 return "frame"
-            if name == "pose" and len(value) > 3:
+            if name == "pose" and len(value) == len(POSE):  # else a bare position (headless)
                 if not abs(value[3] - 1.0) <= QUAT_TOL:  # NaN fails too
                     return "orientation"
                 if self.max_pose_std > 0.0 and not value[4] <= self.max_pose_std:
