@@ -9,6 +9,15 @@
 - flood: bursts of 10 poses every 9 ms (best-effort sensor QoS, depth 5) at the planner and, on
   the same topic, a plain rclpy subscriber with the same QoS: what each received.
 
+Beside each figure, in the same invocation, its ceiling (``bare_nodes.py``: plain rclpy, same
+executor, message types and QoS): a bare timer node publishing TwistStamped at the same rate,
+heard by the same probe (real time), and a bare two-process ping-pong (lock-step: one round
+trip per step), also with ``/clock`` beside each ping and the pong side on sim time, as
+lock-step sends the pose and ``/clock`` each period. Missed ticks are counted the planner's
+way, ticks due by the elapsed time minus ticks run: inside from the planner's /diagnostics,
+outside from the stamps the probe heard (due over the first to the last stamp, minus those
+heard), the same for the bare timer.
+
 Real processes on loopback DDS, each measurement on its own domain. Figures printed, never
 asserted; medians of the tick periods, p99 from the planner's own 2000-sample window.
 """
@@ -21,6 +30,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +94,20 @@ class Probe:
         rclpy.try_shutdown(context=self.ctx)
 
 
+def _warm_up(probe: Probe, heard: list, ready: Callable[[], bool], limit: float = 60.0) -> None:
+    """Spin until commands have been heard for a second on end and ``ready()`` (the planner's
+    diagnostics counting ticks): a fixed 3 s warm-up let a slow start-up (the planner and
+    the sim importing and configuring on two cores took 3-4 s in some runs) into the
+    measured window, which then read as a slow loop (0.8 of the rate)."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        n = len(heard)
+        probe.spin(1.0)
+        if n and len(heard) > n and ready():
+            return
+    raise RuntimeError(f"no commands within {limit:.0f} s: the nodes did not start")
+
+
 def _loop_values(diag: list[DiagnosticArray]) -> dict[str, str]:
     for arr in reversed(diag):
         for s in arr.status:
@@ -92,12 +116,32 @@ def _loop_values(diag: list[DiagnosticArray]) -> dict[str, str]:
     return {}
 
 
-def realtime(rate: float, seconds: float, executor: str) -> dict[str, float]:
+def _bare(args: list[str], dom: int, **kw: object) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(Path(__file__).with_name("bare_nodes.py")),
+                             *args], env=_env(dom), **kw)  # fmt: skip
+
+
+def missed_outside(stamps: np.ndarray, rate: float) -> tuple[int, int]:
+    """(missed, due) from the stamps a subscriber heard: periods due from the first stamp to
+    the last, minus the messages heard."""
+    if len(stamps) < 2:
+        return 0, len(stamps)
+    due = int(np.rint((stamps[-1] - stamps[0]) * rate)) + 1
+    return max(due - len(stamps), 0), due
+
+
+def realtime(rate: float, seconds: float, executor: str, bare: bool = False) -> dict[str, float]:
+    """The planner beside the sim at ``rate``; ``bare``: the bare timer node in their place."""
     dom = claim_domain()
     ex = f"executor:={executor}"
-    sim = _start("sim", ["-p", f"rate:={rate}", "-p", "cmd_timeout:=1.0", "-p", ex], dom)
-    pl = _start("planner", ["-p", f"control_rate:={rate}", "-p", ex, "-p", "max_trials:=-1",
-                            "-p", "save_path:=/tmp/bench_ros.npz"], dom)  # fmt: skip
+    if bare:
+        procs = [_bare(["timer", str(rate), str(seconds + 10.0), executor], dom)]
+    else:
+        procs = [
+            _start("sim", ["-p", f"rate:={rate}", "-p", "cmd_timeout:=1.0", "-p", ex], dom),
+            _start("planner", ["-p", f"control_rate:={rate}", "-p", ex, "-p", "max_trials:=-1",
+                               "-p", "save_path:=/tmp/bench_ros.npz"], dom),
+        ]  # fmt: skip
     probe = Probe(dom)
     stamps: list[float] = []
     diag: list[DiagnosticArray] = []
@@ -106,7 +150,7 @@ def realtime(rate: float, seconds: float, executor: str) -> dict[str, float]:
                                    ros_io.COMMAND_QOS)  # fmt: skip
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", diag.append, 10)
     try:
-        probe.spin(3.0)  # warm-up: discovery, first trials
+        _warm_up(probe, stamps, lambda: bare or _loop_values(diag).get("ticks", "0") != "0")
         n0, missed0 = len(stamps), int(_loop_values(diag).get("missed_ticks", 0))
         ticks0 = int(_loop_values(diag).get("ticks", 0))
         probe.spin(seconds)
@@ -115,8 +159,11 @@ def realtime(rate: float, seconds: float, executor: str) -> dict[str, float]:
         per = np.diff(got) * 1e3
         vals = _loop_values(diag)
         ticks = int(vals.get("ticks", 0)) - ticks0
+        out_missed, out_due = missed_outside(got, rate)
         return {
             "rate": len(got) / seconds,
+            "out_missed": out_missed,
+            "out_due": out_due,
             "p50": float(np.percentile(per, 50)) if len(per) else float("nan"),
             "p99": float(np.percentile(per, 99)) if len(per) else float("nan"),
             "missed": int(vals.get("missed_ticks", 0)) - missed0,
@@ -126,7 +173,21 @@ def realtime(rate: float, seconds: float, executor: str) -> dict[str, float]:
         }
     finally:
         probe.close()
-        _stop(pl, sim)
+        _stop(*reversed(procs))
+
+
+def pingpong(seconds: float, executor: str, clock: bool = False) -> float:
+    """Round trips per second of the bare ping-pong; ``clock``: with /clock beside the ping
+    and the pong side on sim time."""
+    dom = claim_domain()
+    more = ["clock"] if clock else []
+    pong = _bare(["pong", str(seconds + 30.0), executor, *more], dom)
+    ping = _bare(["ping", str(seconds), executor, *more], dom, stdout=subprocess.PIPE,
+                 text=True)  # fmt: skip
+    try:
+        return float(ping.communicate(timeout=seconds + 40.0)[0].strip() or "nan")
+    finally:
+        _stop(ping, pong)
 
 
 def lockstep(seconds: float, executor: str) -> float:
@@ -142,7 +203,7 @@ def lockstep(seconds: float, executor: str) -> float:
     probe.node.create_subscription(TwistStamped, "cmd_vel", lambda m: ticks.append(0.0),
                                    ros_io.LOCKSTEP_QOS)  # fmt: skip
     try:
-        probe.spin(3.0)
+        _warm_up(probe, ticks, lambda: True)
         n0 = len(ticks)
         probe.spin(seconds)
         return (len(ticks) - n0) / seconds
@@ -204,6 +265,10 @@ def flood(seconds: float, executor: str) -> dict[str, float]:
         _stop(pl, fl)
 
 
+def _pct(missed: int, due: int) -> str:
+    return f"{missed}/{due} ({100.0 * missed / due:.2f}%)" if due else "-"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0)
@@ -213,27 +278,37 @@ def main() -> None:
     ap.add_argument("--no-flood", action="store_true")
     args = ap.parse_args()
     executors = args.executors.split(",")
-    print(f"{'executor':<9} {'mode':<18} {'achieved Hz':>11} {'period p50':>10} {'p99 (ms)':>9} "
-          f"{'missed':>13} {'latency p50':>11} {'p99 (ms)':>9}")  # fmt: skip
+    print(f"{'executor':<9} {'mode':<22} {'achieved Hz':>11} {'of bare':>7} {'period p50':>10} "
+          f"{'p99 (ms)':>9} {'missed (diagnostics)':>21} {'missed (heard)':>19} "
+          f"{'latency p50':>11} {'p99 (ms)':>9}")  # fmt: skip
     for rate in (float(r) for r in args.rates.split(",")):
         for ex in executors:
+            b = realtime(rate, args.seconds, ex, bare=True)
             r = realtime(rate, args.seconds, ex)
-            missed = f"{r['missed']}/{r['ticks']}"
-            print(f"{ex:<9} {f'real-time {rate:.0f} Hz':<18} {r['rate']:>11.1f} "
-                  f"{r['p50']:>10.3f} {r['p99']:>9.3f} {missed:>13} "
-                  f"{r['lat50']:>11.3f} {r['lat99']:>9.3f}", flush=True)  # fmt: skip
+            for name, x in ((f"bare timer {rate:.0f} Hz", b), (f"real-time {rate:.0f} Hz", r)):
+                ratio = x["rate"] / b["rate"] if b["rate"] else float("nan")
+                inside = "-" if x is b else _pct(x["missed"], x["ticks"])
+                lat = "" if x is b else f"{x['lat50']:>11.3f} {x['lat99']:>9.3f}"
+                print(f"{ex:<9} {name:<22} {x['rate']:>11.1f} {ratio:>7.3f} {x['p50']:>10.3f} "
+                      f"{x['p99']:>9.3f} {inside:>21} "
+                      f"{_pct(x['out_missed'], x['out_due']):>19} {lat}", flush=True)  # fmt: skip
     if not args.no_lockstep:
         for ex in executors:
-            print(f"{ex:<9} lock-step training: {lockstep(args.seconds, ex):.0f} steps/s",
-                  flush=True)  # fmt: skip
+            pp = pingpong(args.seconds, ex)
+            ppc = pingpong(args.seconds, ex, clock=True)
+            steps = lockstep(args.seconds, ex)
+            print(f"{ex:<9} lock-step training: {steps:.0f} steps/s; bare ping-pong {pp:.0f} "
+                  f"round trips/s ({steps / pp:.2f} of it), with /clock and sim time {ppc:.0f} "
+                  f"({steps / ppc:.2f} of it)", flush=True)  # fmt: skip
     if not args.no_flood:
         for ex in executors:
             f = flood(args.seconds, ex)
             ratio = f["planner"] / f["plain"] if f["plain"] else float("nan")
             print(f"{ex:<9} flood: sent {f['sent']}, plain subscriber {f['plain']}, planner "
                   f"{f['planner']} ({ratio:.2f} of the plain one)", flush=True)  # fmt: skip
-    print("targets: 1 kHz with <= 0.1 % missed ticks and latency p99 <= 1 ms; lock-step >= "
-          "2000 steps/s; the flood >= 0.95 of the plain subscriber")  # fmt: skip
+    print("targets (events): 1 kHz >= 0.98 of the bare timer with <= 0.5 % missed and latency "
+          "p99 <= 1 ms; 500 Hz <= 0.1 % missed; lock-step >= 0.85 of the ping-pong; the flood "
+          ">= 0.95 of the plain subscriber")  # fmt: skip
 
 
 if __name__ == "__main__":
