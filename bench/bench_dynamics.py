@@ -77,6 +77,10 @@ ROWS = {
     "lag noise half": ({"tau": 0.3, "pose_noise": 0.01}, {"max_speed_steps": 0.5}),
     "latency 1": ({"tau": 0.3, "latency": 1.0}, {}),
     "scan": ({"tau": 0.3, "pose_noise": 0.01, "max_accel": 1.0}, {**SCAN, "speed": 0.5}),
+    "scan approach": (  # and slowing down over the last half step of each move
+        {"tau": 0.3, "pose_noise": 0.01, "max_accel": 1.0},
+        {**SCAN, "speed": 0.5, "approach_velocity_scaling_dist": 0.25},
+    ),
     "lag noise half step": (  # the moves before lattice moves: one step from where they begin
         {"tau": 0.3, "pose_noise": 0.01},
         {"max_speed_steps": 0.5, "move_target": "step"},

@@ -146,6 +146,7 @@ def test_layers_below_the_nodes_import_no_ros_and_no_simulator(lay):
                     "numpy",
                     "__future__",
                     "math",
+                    "bisect",
                     "json",
                     "os",
                     "tempfile",

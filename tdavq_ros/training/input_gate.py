@@ -24,8 +24,8 @@ from .online_status import OK, WARN, Status
 #: Why an input message was rejected (counted per reason in /diagnostics).
 REASONS = ("nan", "frame", "orientation", "uncertain", "stale", "future", "order", "workspace",
            "wrench", "learner")  # fmt: skip
-#: what a pose from the node holds (``nodes/inputs.pose_in``): position (m), yaw (rad), the orientation
-#: quaternion's squared norm, the position's standard deviation (m)
+#: what a pose from the node holds (``nodes/inputs.pose_in``): position (m), yaw (rad), the
+#: orientation quaternion's squared norm, the position's standard deviation (m)
 POSE = ("x", "y", "yaw", "q_norm2", "std")
 #: how far from 1 a quaternion's squared norm may be (float32 drivers are within 1e-6)
 QUAT_TOL = 0.01
