@@ -104,7 +104,8 @@ def main() -> None:
         f"executor (planner pid {pl.pid})"
     )
     print(
-        "| minute | RSS MB | CPU % | commands/s | missed ticks | latency p99 ms | trials | cells |"
+        "| minute | RSS MB | CPU % | commands/s | missed ticks (due minus run) | latency p99 ms "
+        "| trials | cells |"
     )
     print("|---|---|---|---|---|---|---|---|")
     rows = []
@@ -115,15 +116,17 @@ def main() -> None:
             time.monotonic(),
             int(values("control loop").get("missed_ticks", 0)),
         )
-        n0 = cmds[0]
+        n0, k0 = cmds[0], int(values("control loop").get("ticks", 0))
         for minute in range(1, int(args.minutes) + 1):
             spin(60.0)
             c1, t1, n1 = cpu_s(pl.pid), time.monotonic(), cmds[0]
             loop, learner = values("control loop"), values("learner")
-            m1 = int(loop.get("missed_ticks", 0))
+            m1, k1 = int(loop.get("missed_ticks", 0)), int(loop.get("ticks", 0))
+            due = (k1 - k0) + (m1 - m0)  # ticks run plus ticks missed
             row = (
                 minute, rss_mb(pl.pid), 100 * (c1 - c0) / (t1 - t0), (n1 - n0) / (t1 - t0),
-                m1 - m0, float(loop.get("latency_p99_ms", "nan")), learner.get("trial", "?"),
+                f"{m1 - m0} of {due} ({100.0 * (m1 - m0) / max(due, 1):.2f} %)",
+                float(loop.get("latency_p99_ms", "nan")), learner.get("trial", "?"),
                 learner.get("cells", "?"),
             )  # fmt: skip
             rows.append(row)
@@ -132,7 +135,7 @@ def main() -> None:
                 f"{row[5]:.3f} | {row[6]} | {row[7]} |",
                 flush=True,
             )
-            c0, t0, n0, m0 = c1, t1, n1, m1
+            c0, t0, n0, m0, k0 = c1, t1, n1, m1, k1
             if pl.poll() is not None:
                 print(f"planner exited with {pl.returncode}")
                 break

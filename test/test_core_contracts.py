@@ -271,6 +271,24 @@ def test_the_neighbour_shortcut_finds_a_tie_at_exactly_twice_the_hints_distance(
     assert cb.nearest([0.9], 1) == 1 and cb.nearest([1.1], 1) == 0
 
 
+def test_the_neighbour_shortcut_searches_all_when_the_hints_list_ends_inside_its_radius(
+    monkeypatch,
+):
+    """By hand, 1-D, three neighbours kept: c0 = 0 (the hint) keeps -1, -1.1 and -1.2, not
+    1.5. x = 0.9 is 0.9 from c0, so every kept neighbour lies within 2 * 0.9 of it and the
+    list ends inside the radius: 1.5 (0.6 from x, the nearest) may lie beyond it, and the whole
+    codebook is searched. Checking only the kept ones answers c0."""
+    from tdavq_ros.core import quantizer
+
+    monkeypatch.setattr(quantizer, "NEIGHBOURS", 3)
+    cb = Codebook(1)
+    for v in (0.0, -1.0, -1.1, -1.2, 1.5):
+        cb.append([v])
+    assert cb.nearest([0.9], 0) == 4
+    # x = -0.55: the radius (1.1) ends inside the list, whose first two are checked: c1
+    assert cb.nearest([-0.55], 0) == 1
+
+
 def test_hinted_searches_match_the_in_order_argmin_everywhere(monkeypatch):
     """Every hint, queries near ties (half way between two codewords), on top of a codeword,
     and between clusters; duplicated codewords; lists cut short (NEIGHBOURS 3: the nearest lies
