@@ -94,9 +94,8 @@ class DiffMove(Move):
         backing up: (the reverse speed, 0, pure pursuit's rate towards the start)."""
         lim = self.lim
         if self.backing:
-            home = math.hypot(self.x0 - self.x, self.y0 - self.y)
             return self._pursue(self.x0 - self.x, self.y0 - self.y, self.travel() + math.pi,
-                                -self.sign, self.cruise(home))  # fmt: skip
+                                -self.sign, self.cruise(self.from_start()))  # fmt: skip
         if self.turning:
             err = wrap(self.face - self.yaw)
             w = min(lim.angular_speed, abs(err) / lim.period)

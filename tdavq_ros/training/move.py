@@ -207,10 +207,13 @@ class Move:
             return self.result if self.home() else self.timed_out(t)
         return self._end(self._drive(pose, t, wrench, scan), t)
 
+    def from_start(self) -> float:
+        """How far (m) the robot is from where the move began."""
+        return math.hypot(self.x0 - self.x, self.y0 - self.y)
+
     def home(self) -> bool:
         """Back at the start (within what ``reach`` leaves of a step)."""
-        lim = self.lim
-        return math.hypot(self.x - self.x0, self.y - self.y0) <= (1.0 - lim.reach) * lim.step
+        return self.from_start() <= (1.0 - self.lim.reach) * self.lim.step
 
     def _end(self, out: str | None, t: float) -> str | None:
         """A drive phase's outcome, unless it must back up first (``back_up``: a blocked kind
@@ -289,16 +292,11 @@ class Move:
     def target(self) -> Cmd:
         """The velocity this move commands now (m/s): its direction at the speed, or towards
         its target (backing up: its start) from where the robot is."""
-        v = self.lim.speed
-        if self.lim.approach > 0.0:
-            if self.backing:
-                v = self.cruise(math.hypot(self.x0 - self.x, self.y0 - self.y))
-            else:
-                v = self.cruise(self.remaining())
         if self.backing:
-            ex, ey = self.x0 - self.x, self.y0 - self.y
-            n = math.hypot(ex, ey)
+            ex, ey, n = self.x0 - self.x, self.y0 - self.y, self.from_start()
+            v = self.cruise(n)
             return (ex * v / n, ey * v / n, 0.0) if n > _EPS else STOP
+        v = self.cruise(self.remaining())
         if self.target_xy is None:
             return self.dx * v, self.dy * v, 0.0
         ex, ey = self.target_xy[0] - self.x, self.target_xy[1] - self.y
