@@ -330,7 +330,6 @@ def test_hinted_searches_match_the_in_order_argmin_everywhere(monkeypatch):
                 kernel.append(p)
             assert kernel.nearest(queries[0], 0) == _in_order_argmin(rows[:20], queries[0].tolist())
             kernel._c[20:] = cw[20:]
-            kernel._cols[:, 20:] = cw[20:].T
             kernel._rows.extend(rows[20:])
             kernel.m = len(cw)
             kernel._half2l = whole._half2[: len(cw)].tolist()

@@ -30,26 +30,26 @@ class Codebook:
     codeword can be nearer (triangle inequality), so the O(m) search is skipped. Failing that,
     a codeword j at least as near to xs as h is within twice |xs - h| of h (|h - j| <= |h - xs|
     + |xs - j| <= 2 |xs - h|): with each codeword's ``NEIGHBOURS`` nearest kept sorted
-    (``_neighbours``), the candidates are those within that radius (plus ``RADIUS_MARGIN``,
+    (``_sync_neighbours``), the candidates are those within that radius (plus ``RADIUS_MARGIN``,
     far more than rounding can move a distance), checked one by one when they are few; the
     O(m) search runs only when they are many or the list ends inside the radius. The answer
     is the same as brute force in every case, ties to the lowest index included; only the
-    cost changes (at 500 codewords in 2-D the learner's step took 0.6x the time).
+    cost changes (at 500 codewords in 2-D the learner's step took half the time).
 
-    The search compares exact squared distances, summed over the dimensions in order: the
-    codewords are also kept by dimension (``_cols``, one row each), and NumPy adds the rows of
-    the squared differences one after another. It once used ``||c||^2 - 2 c.x``, one BLAS
-    product: BLAS sums in an order of its own, which differs between CPUs, and the identity
-    rounds differently from the distance itself, so of two nearly equidistant codewords it
-    could pick the farther. Exact sums in a fixed order are the rule of Eq. 6 as written, the
-    same on every machine, and what the compiled kernel computes (``tdavq_ros.fast``).
+    The search compares exact squared distances, summed over the dimensions in order: a
+    contiguous copy of the codewords by dimension (one row each) is made at every change, and
+    NumPy adds the rows of the squared differences one after another. It once used
+    ``||c||^2 - 2 c.x``, one BLAS product: BLAS sums in an order of its own, which differs
+    between CPUs, and the identity rounds differently from the distance itself, so of two
+    nearly equidistant codewords it could pick the farther. Exact sums in a fixed order are the
+    rule of Eq. 6 as written, the same on every machine, and what the compiled kernel computes
+    (``tdavq_ros.fast``).
     """
 
     def __init__(self, dim: int, capacity: int = 64) -> None:
         self.dim = int(dim)
         cap = max(capacity, 1)
         self._c = np.zeros((cap, self.dim))
-        self._cols = np.zeros((self.dim, cap))  # the codewords by dimension
         self._x = np.zeros((self.dim, 1))  # scratch: the query as a column
         self._half2 = np.full(cap, np.inf)  # (nn distance / 2)^2 per codeword
         self._tmp = np.zeros(cap)  # scratch: the distances
@@ -94,11 +94,8 @@ class Codebook:
         if k * self.dim > SHORTCUT_WORK or (k == len(nd) and k < self.m - 1):
             return -1
         best, bi = d2h, h
-        rows = self._rows
         for j in self._nb_ix[h][:k]:
-            d2 = 0.0
-            for a, b in zip(xs, rows[j]):
-                d2 += (a - b) * (a - b)
+            d2 = self.dist2(j, xs)
             if d2 < best or (d2 == best and j < bi):
                 best, bi = d2, j
         return bi
@@ -146,7 +143,6 @@ class Codebook:
         else:
             self._half2[m] = np.inf
         self._c[m] = xs
-        self._cols[:, m] = xs
         self.m = m + 1
         self._refresh_views()
         self._rows.append(self._c[m].tolist())
@@ -159,7 +155,6 @@ class Codebook:
         self.m = len(cw)
         self._allocate(max(self._c.shape[0], self.m))
         self._c[: self.m] = cw
-        self._cols[:, : self.m] = cw.T
         if self.m > 1:
             d2 = pairwise_dist2(cw)
             np.fill_diagonal(d2, np.inf)
@@ -172,10 +167,8 @@ class Codebook:
     def set_storage(self, c: np.ndarray, half2: np.ndarray) -> None:
         """Take ``c`` (rows: the codewords, then spare capacity) and ``half2`` as the storage,
         the first m rows unchanged (the fast path grows them in its kernel)."""
-        m = self.m
         self._allocate(c.shape[0])
         self._c, self._half2 = c, half2
-        self._cols[:, :m] = c[:m].T
         self._refresh_views()
 
     def _clear_neighbours(self) -> None:
@@ -211,7 +204,6 @@ class Codebook:
 
     def _allocate(self, cap: int) -> None:
         self._c = np.zeros((cap, self.dim))
-        self._cols = np.zeros((self.dim, cap))
         self._half2 = np.full(cap, np.inf)
         self._tmp = np.zeros(cap)
 
@@ -220,14 +212,14 @@ class Codebook:
         codewords by dimension as one contiguous (dim, m) array, a contiguous scratch of that
         shape and its rows, and the distances' scratch."""
         m = self.m
-        cols = np.ascontiguousarray(self._cols[:, :m])
+        cols = np.ascontiguousarray(self._c[:m].T)
         d = np.empty_like(cols)
         self._views = (cols, d, tuple(d), self._tmp[:m])
 
     def _grow(self) -> None:
-        c, cols, half2, m = self._c, self._cols, self._half2, self.m
+        c, half2, m = self._c, self._half2, self.m
         self._allocate(2 * c.shape[0])
-        self._c[:m], self._cols[:, :m], self._half2[:m] = c[:m], cols[:, :m], half2[:m]
+        self._c[:m], self._half2[:m] = c[:m], half2[:m]
 
 
 class UniformGrid:

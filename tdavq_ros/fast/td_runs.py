@@ -118,7 +118,6 @@ class _Kernel:
             if cc is not cb._c:
                 cb.set_storage(cc, chalf2)
             if m != cb.m:
-                cb._cols[:, cb.m : m] = cc[cb.m : m].T
                 cb._rows.extend(cc[cb.m : m].tolist())
                 cb.m = m
                 cb._half2l = chalf2[:m].tolist()
