@@ -1327,6 +1327,24 @@ def test_a_loop_at_four_fifths_of_its_rate_misses_a_fifth_of_its_ticks(tmp_path)
     assert s2.values["missed_ticks"] == pytest.approx(25, abs=1)
 
 
+def test_latency_percentiles_cover_the_last_window_of_commands():
+    """Observation-to-command latency is shown over the last ``window`` commands: 3000
+    commands with latencies 1, 2, ..., 3000 ms and a window of 2000 show the percentiles of
+    1001..3000 ms (numpy's, linear: p50 2000.5, p99 2980.01); before any command, nan."""
+    from tdavq_ros.training.online_status import LoopStats
+
+    clock = [0.0]
+    st = LoopStats(False, window=2000, clock=lambda: clock[0])
+    assert st.status(100.0).values["latency_p50_ms"] == "nan"
+    st.last_input = 1.0  # every command answers an input heard at 1 s
+    for k in range(1, 3001):
+        clock[0] = 1.0 + k * 1e-3
+        st.sent()
+    got = st.status(100.0).values
+    assert float(got["latency_p50_ms"]) == pytest.approx(2000.5, abs=1e-3)
+    assert float(got["latency_p99_ms"]) == pytest.approx(1001 + 0.99 * 1999, abs=1e-3)
+
+
 def test_a_stopped_sim_clock_is_said_in_the_control_loop_status(tmp_path):
     from tdavq_ros.training.online_status import LoopStats
 

@@ -71,6 +71,31 @@ def test_merge_save_snapshot_markers_and_diagnostics_carry_the_codebook(tmp_path
     assert "starting from" in pl.output()
 
 
+def test_codebook_markers_reach_a_viewer_who_subscribes_after_they_changed(tmp_path):
+    """Markers are built only for a subscriber (they cost a tick milliseconds): a merge made
+    while nobody subscribes to ~/codebook leaves them stale, and a viewer who subscribes
+    afterwards gets the merged codebook (2 cells) from the 1 Hz catch-up, not nothing and not
+    the 4 cells of the start."""
+    dom = new_domain()
+    start_ck = tmp_path / "start.npz"
+    mergeable_checkpoint(start_ck)
+    pl = start("planner", ["-p", f"checkpoint:={start_ck}", "-p",
+                           f"save_path:={tmp_path / 'saved.npz'}"], dom,
+               tmp_path / "planner.log")  # fmt: skip
+    try:
+        with probe_node(dom) as (node, ex):
+            r = call(node, ex, "/tdavq_planner/merge")
+            assert r.success and "after 2" in r.message, r.message
+            markers: list[MarkerArray] = []
+            node.create_subscription(MarkerArray, "/tdavq_planner/codebook", markers.append,
+                                     ros_io.LATCHED_QOS)  # fmt: skip
+            assert spin_until(ex, lambda: markers, 10), "no markers for a late subscriber"
+            pts = next(m for m in markers[-1].markers if m.ns == "codewords").points
+            assert sorted((p.x, p.y) for p in pts) == [(1.25, 1.0), (4.0, 4.25)]
+    finally:
+        pl.stop()
+
+
 def test_checkpoint_that_does_not_exist_is_named_and_exit_2(tmp_path):
     p = start("planner", ["-p", f"checkpoint:={tmp_path / 'nope.npz'}"], new_domain(),
               tmp_path / "planner.log")  # fmt: skip

@@ -10,6 +10,7 @@ either the old file or the new one, never half of one.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tempfile
@@ -44,7 +45,7 @@ def snapshot(learner: TDLearner, extra: dict[str, Any] | None = None) -> dict[st
     arrays: dict[str, np.ndarray] = {
         "format_version": np.array(FORMAT_VERSION),
         "kind": np.array(learner.kind),
-        "config": np.array(json.dumps(learner.config.to_dict())),
+        "config": np.array(_config_json(learner.config)),
         "q": learner.q.copy(),
         "zeta": learner.eligibility,
         "visits": learner.visits,
@@ -57,6 +58,13 @@ def snapshot(learner: TDLearner, extra: dict[str, Any] | None = None) -> dict[st
     if extra is not None:
         arrays["extra"] = np.array(json.dumps(extra, default=_json_default))
     return arrays
+
+
+@functools.lru_cache(maxsize=8)
+def _config_json(config: LearnerConfig) -> str:
+    """A configuration as JSON, once per configuration (frozen, so equal ones write the same
+    text): ``to_dict`` copies every field and took two thirds of a snapshot."""
+    return json.dumps(config.to_dict())
 
 
 def write(arrays: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:

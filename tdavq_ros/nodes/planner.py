@@ -302,6 +302,7 @@ class Planner(LifecycleNode):
             if st.name == "inputs":
                 st.values.update({f"topic_{k}": v for k, v in self.topics.items()})
         self.out.status(statuses)
+        self.out.catch_up()  # the codebook's markers for a subscriber who joined since
 
     def _done(self) -> None:
         if self.get_parameter("exit_when_done").value:

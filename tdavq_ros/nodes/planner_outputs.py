@@ -109,6 +109,7 @@ class PlannerOutputs:
         )
         self.decision_rows = ros_io.Batcher(self.decisions, DECISION_FIELDS)
         self._cmd = TwistStamped() if stamped else Twist()  # filled in and sent each tick
+        self.stale: tuple[Any, Any] | None = None  # (agent, task) whose markers are unsent
         if stamped:
             self._cmd.header.frame_id = cmd_frame
         self.entities = [self.cmd, self.trials, self.snapshot, self.markers, self.diagnostics,
@@ -140,11 +141,26 @@ class PlannerOutputs:
         self.trials.publish(ros_io.trial_msg(values))
 
     def codebook(self, agent: Any, task: Any) -> None:
-        cw, q, p = agent.codewords, agent.q, task.params
-        self.snapshot.publish(ros_io.snapshot_msg(cw, q, agent.config.scale))
+        """``~/snapshot`` (cheap: one array) and, when someone subscribes, ``~/codebook``: its
+        markers, a Point object per codeword built in Python, took 1.2 ms at 100 codewords
+        and 3 ms at 500, on the tick that ended a trial; unsubscribed, they are left stale
+        and ``catch_up`` (the 1 Hz diagnostics timer) sends them to a subscriber who joins."""
+        self.snapshot.publish(ros_io.snapshot_msg(agent.codewords, agent.q, agent.config.scale))
+        self.stale = (agent, task)
+        if self.markers.get_subscription_count():
+            self.catch_up()
+
+    def catch_up(self) -> None:
+        """Publish the codebook's markers if they are stale and someone subscribes."""
+        if self.stale is None or not self.markers.get_subscription_count():
+            return
+        (agent, task), self.stale = self.stale, None
+        p = task.params
         stamp = self.node.get_clock().now().to_msg()
         size = 0.3 * p.step * p.unit
-        self.markers.publish(codebook_markers(cw, q, task.directions, self.frame_id, stamp, size))
+        self.markers.publish(
+            codebook_markers(agent.codewords, agent.q, task.directions, self.frame_id, stamp, size)
+        )
 
     def status(self, statuses: Sequence[Status]) -> None:
         self.diagnostics.publish(diagnostic_array(statuses, self.node.get_clock().now().to_msg()))

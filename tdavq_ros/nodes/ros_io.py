@@ -14,8 +14,10 @@ custom messages):
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
+from array import array
 from typing import Any
 
 import numpy as np
@@ -110,7 +112,7 @@ def row_msg(label: str, values: list[float]) -> Float64MultiArray:
     """One labelled row of numbers (``~/trial``, ``~/decision``)."""
     m = Float64MultiArray()
     m.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
-    m.data = [float(v) for v in values]
+    m.data = array("d", values)  # an array('d') is taken as it is; a list is checked item by item
     return m
 
 
@@ -122,7 +124,7 @@ def table_msg(label: str, rows: list[list[float]]) -> Float64MultiArray:
         MultiArrayDimension(label="rows", size=n, stride=n * c),
         MultiArrayDimension(label=label, size=c, stride=c),
     ]
-    m.data = [float(v) for r in rows for v in r]
+    m.data = array("d", itertools.chain.from_iterable(rows))
     return m
 
 
@@ -164,7 +166,7 @@ def snapshot_msg(codewords: np.ndarray, q: np.ndarray, scale: Any) -> Float64Mul
         MultiArrayDimension(label="cells", size=n, stride=n * c),
         MultiArrayDimension(label=label, size=c, stride=c),
     ]
-    m.data = rows.ravel().tolist()
+    m.data = array("d", np.ascontiguousarray(rows, dtype=float).tobytes())
     return m
 
 
@@ -333,6 +335,7 @@ def run_node(make: Any, label: str, args: list[str] | None = None, on_exit: Any 
     """Jazzy's main(): init, build the node (a bad parameter: message naming it, exit 2), spin
     it on the executor its ``executor`` parameter names until Ctrl-C, SIGTERM, or the node's
     ``request_exit(code)`` (the exit code), then ``on_exit(node)``, destroy, shut down."""
+    import gc
     import signal
     import sys
 
@@ -355,6 +358,11 @@ def run_node(make: Any, label: str, args: list[str] | None = None, on_exit: Any 
             return 2
         raise
     node.request_exit = stop.request
+    # Everything made so far (modules, the node, its session) lives as long as the process: out
+    # of the collector's sight, a full collection no longer walks it. One took 17 ms at 1 kHz,
+    # 18 ticks missed at once, three seconds into a run.
+    gc.collect()
+    gc.freeze()
     ex = make_executor(node.get_parameter("executor").value, node.context)
     ex.add_node(node)
     code = 0

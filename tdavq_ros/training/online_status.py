@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -67,9 +66,11 @@ class Status(NamedTuple):
     values: dict[str, Any]
 
 
-def percentile_ms(samples: Any, q: float) -> str:
-    lat = np.asarray(samples) * 1e3
-    return f"{np.percentile(lat, q):.3f}" if len(lat) else "nan"
+def percentiles_ms(samples: np.ndarray, qs: tuple[float, ...]) -> list[str]:
+    """The ``qs`` percentiles of ``samples`` (s) in ms, as text ("nan" when there are none)."""
+    if not len(samples):
+        return ["nan"] * len(qs)
+    return [f"{v:.3f}" for v in np.percentile(samples * 1e3, qs)]
 
 
 class LoopStats:
@@ -85,7 +86,12 @@ class LoopStats:
 
     def __init__(self, lockstep: bool, window: int = 2000, clock: Any = time.perf_counter):
         self.lockstep, self.clock = lockstep, clock
-        self.latencies: deque[float] = deque(maxlen=window)
+        # the last ``window`` latencies (s), a ring: a deque's conversion to an array for the
+        # percentiles cost 0.2 ms a time at 2000 samples, on the executor's thread
+        self.latencies = np.zeros(window)
+        self.n_latencies = 0
+        percentiles_ms(self.latencies, (50, 99))  # numpy's first percentile imports its
+        # machinery (40 ms): here, at configure, not at the first /diagnostics of a running loop
         self.ticks = 0
         self.last_input = 0.0
         self.clock_stopped = False  # free-running sim time: /clock has not moved
@@ -132,7 +138,9 @@ class LoopStats:
     def sent(self) -> None:
         """A motion command was published."""
         if self.last_input:
-            self.latencies.append(self.clock() - self.last_input)
+            lat = self.latencies
+            lat[self.n_latencies % len(lat)] = self.clock() - self.last_input
+            self.n_latencies += 1
 
     def status(self, target_rate: float) -> Status:
         """The window since the last call: the achieved rate, the share of due ticks missed."""
@@ -153,6 +161,7 @@ class LoopStats:
         if not self.lockstep:
             level = ERROR if share > self.ERROR_MISSED else WARN if share > self.WARN_MISSED else OK
         msg = f"{rate:.1f} Hz, {100 * share:.1f} % of ticks missed"
+        p50, p99 = percentiles_ms(self.latencies[: self.n_latencies], (50, 99))
         if self.lockstep:
             msg = "lock-step: a tick per period of the sim"
         if self.clock_stopped:
@@ -168,8 +177,8 @@ class LoopStats:
                 "missed_ticks": self.missed(now),
                 "missed_in_window": missed_w,
                 "missed_share": f"{share:.4f}",
-                "latency_p50_ms": percentile_ms(self.latencies, 50),
-                "latency_p99_ms": percentile_ms(self.latencies, 99),
+                "latency_p50_ms": p50,
+                "latency_p99_ms": p99,
             },
         )
 
