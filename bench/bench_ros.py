@@ -5,7 +5,8 @@
 - real time: the sim steps at the control rate, the planner's timer ticks at it; a probe
   records cmd_vel's stamps (achieved rate, tick period) and reads the planner's diagnostics
   (missed ticks, observation-to-command latency);
-- lock-step: sim + planner with sim time; steps per second counted from cmd_vel;
+- lock-step: sim + planner with sim time; steps per second from the planner's own tick count
+  (its /diagnostics), nothing else on the loop;
 - flood: bursts of 10 poses every 9 ms (best-effort sensor QoS, depth 5) at the planner and, on
   the same topic, a plain rclpy subscriber with the same QoS: what each received.
 
@@ -191,7 +192,10 @@ def pingpong(seconds: float, executor: str, clock: bool = False) -> float:
 
 
 def lockstep(seconds: float, executor: str) -> float:
-    """Steps per second, counted as the planner's commands (one per world step)."""
+    """Steps per second: the planner's ticks (one per world step) as its 1 Hz /diagnostics
+    count them, over the diagnostics that arrived in the window. Nothing else listens to the
+    loop, as nothing does in the ping-pong: a probe on cmd_vel made a third reader of every
+    command (one more DDS delivery a step in the planner, a Python callback in the probe)."""
     dom = claim_domain()
     ex = f"executor:={executor}"
     sim = _start("sim", ["-p", "mode:=lockstep", "-p", ex], dom)
@@ -199,14 +203,26 @@ def lockstep(seconds: float, executor: str) -> float:
                             "max_trials:=-1", "-p", "save_path:=/tmp/bench_ros.npz"],
                 dom)  # fmt: skip
     probe = Probe(dom)
-    ticks: list[float] = []
-    probe.node.create_subscription(TwistStamped, "cmd_vel", lambda m: ticks.append(0.0),
-                                   ros_io.LOCKSTEP_QOS)  # fmt: skip
+    seen: list[tuple[float, int]] = []  # (arrival, ticks) of each /diagnostics
+
+    def on_diag(m: DiagnosticArray) -> None:
+        ticks = _loop_values([m]).get("ticks")
+        if ticks is not None:
+            seen.append((time.monotonic(), int(ticks)))
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        _warm_up(probe, ticks, lambda: True)
-        n0 = len(ticks)
+        end = time.monotonic() + 60.0
+        while not (len(seen) >= 2 and seen[-2][1] > 0):  # ticking for a whole second
+            if time.monotonic() > end:
+                raise RuntimeError("no lock-step ticks within 60 s: the nodes did not start")
+            probe.spin(0.1)
+        k0 = len(seen) - 1
         probe.spin(seconds)
-        return (len(ticks) - n0) / seconds
+        while len(seen) == k0 + 1:
+            probe.spin(0.05)
+        (t0, n0), (t1, n1) = seen[k0], seen[-1]
+        return (n1 - n0) / (t1 - t0)
     finally:
         probe.close()
         _stop(pl, sim)

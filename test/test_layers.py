@@ -148,6 +148,7 @@ def test_layers_below_the_nodes_import_no_ros_and_no_simulator(lay):
                     "math",
                     "bisect",
                     "json",
+                    "functools",
                     "os",
                     "tempfile",
                     "zipfile",
