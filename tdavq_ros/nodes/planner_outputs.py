@@ -147,8 +147,7 @@ class PlannerOutputs:
         and ``catch_up`` (the 1 Hz diagnostics timer) sends them to a subscriber who joins."""
         self.snapshot.publish(ros_io.snapshot_msg(agent.codewords, agent.q, agent.config.scale))
         self.stale = (agent, task)
-        if self.markers.get_subscription_count():
-            self.catch_up()
+        self.catch_up()
 
     def catch_up(self) -> None:
         """Publish the codebook's markers if they are stale and someone subscribes."""
