@@ -84,6 +84,10 @@ AREAS: dict[str, Area] = {
             "test/test_node_logic.py",
         ),
     ),
+    "status": Area(
+        ("tdavq_ros/training/online_status.py",),
+        ("test/test_online_status.py", "test/test_online.py", "test/test_node_logic.py"),
+    ),
     "motion": Area(
         (
             "tdavq_ros/training/move.py",

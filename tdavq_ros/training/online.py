@@ -285,6 +285,7 @@ class OnlineSession:
     def deactivate(self) -> bool:
         """Stop: the running trial is aborted (no learning from the pause); True if one was."""
         self.active = self.trials.active = False
+        self.stats.pause()  # the ticks missed so far stay in the total
         self.motion.stop()
         return self.trainer.abort_trial()
 

@@ -101,11 +101,17 @@ class LoopStats:
         self.last_tick = 0.0
         self.window: tuple[float, int] | None = None  # (start, ticks run by then)
 
-    def restart(self) -> None:
-        """Activation: ticks fall due again from the next one (nothing is due while
-        inactive)."""
-        self.missed_before = self.missed(self.last_tick)  # as of the last tick run
+    def pause(self, now: float | None = None) -> None:
+        """Deactivation: the ticks missed by ``now`` (default: the clock's now) are kept in the
+        total, and none falls due until the first tick after the next activation."""
+        self.missed_before = self.missed(now)
         self.origin, self.run_since, self.window = None, 0, None
+
+    def restart(self) -> None:
+        """Activation: ticks fall due again from the next one (nothing is due while inactive;
+        a loop that was not paused keeps what it missed by its last tick)."""
+        if self.origin is not None:
+            self.pause(self.last_tick)
 
     def tick(self, period: float) -> None:
         w = self.clock()
