@@ -73,7 +73,7 @@ AREAS: dict[str, Area] = {
             "tdavq_ros/training/online.py",
             "tdavq_ros/training/trial_cycle.py",
             "tdavq_ros/training/run_config.py",
-            "tdavq_ros/training/motion.py",
+            "tdavq_ros/training/motion/running.py",
         ),
         (
             "test/test_trainer.py",
@@ -90,9 +90,9 @@ AREAS: dict[str, Area] = {
     ),
     "motion": Area(
         (
-            "tdavq_ros/training/move.py",
-            "tdavq_ros/training/differential.py",
-            "tdavq_ros/training/scan.py",
+            "tdavq_ros/training/motion/move.py",
+            "tdavq_ros/training/motion/differential.py",
+            "tdavq_ros/training/motion/scan.py",
             "tdavq_ros/nodes/inputs.py",
         ),
         (

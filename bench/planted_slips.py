@@ -109,7 +109,7 @@ SLIPS = [
         "turn-bumps-from-turns",
         "a differential move's stall window starts at the move, not the drive: a slow turn "
         "fills it and the drive is read as a bump",
-        "tdavq_ros/training/move.py",
+        "tdavq_ros/training/motion/move.py",
         "if t - self.t_drive >= lim.stall_time * (1.0 - _EPS):",
         "if t - self.t0 >= lim.stall_time * (1.0 - _EPS):",
         (
@@ -120,7 +120,7 @@ SLIPS = [
     Slip(
         "no-back-up",
         "a lattice move blocked part way leaves the robot at the wall, off the lattice",
-        "tdavq_ros/training/move.py",
+        "tdavq_ros/training/motion/move.py",
         "if out is None or out == REACHED or not self.lim.back_up or self.home():",
         "if True:",
         (
@@ -131,7 +131,7 @@ SLIPS = [
     Slip(
         "scan-not-turned",
         "the scan's beams are read in the world's frame, not turned by the base's yaw",
-        "tdavq_ros/training/move.py",
+        "tdavq_ros/training/motion/move.py",
         "return scan.ahead(self.travel() - self.yaw, lim.radius) <= lim.stop_at",
         "return scan.ahead(self.travel(), lim.radius) <= lim.stop_at",
         (
@@ -142,7 +142,7 @@ SLIPS = [
     Slip(
         "sideways-for-differential",
         "a differential base is sent the holonomic velocity (linear.y)",
-        "tdavq_ros/training/motion.py",
+        "tdavq_ros/training/motion/running.py",
         "        if lim.drive == DIFFERENTIAL:\n            self.move = DiffMove(",
         "        if False:\n            self.move = DiffMove(",
         (
@@ -165,7 +165,7 @@ SLIPS = [
         "stall-on-any-motion",
         "a base sliding along the wall it pushes into reads as moving, so the move goes on "
         "(and the odometry drifts) until it times out",
-        "tdavq_ros/training/move.py",
+        "tdavq_ros/training/motion/move.py",
         "            v = self.along()\n",
         "            v = self.speed()\n",
         ("test/test_drive.py::test_a_base_sliding_along_the_wall_it_pushes_into_is_blocked",),

@@ -10,7 +10,6 @@ import math
 import numpy as np
 import pytest
 
-from tdavq_ros.training.differential import DiffMove, wrap
 from tdavq_ros.training.motion import (
     BLOCKED,
     OBSTACLE,
@@ -22,7 +21,8 @@ from tdavq_ros.training.motion import (
     Move,
     MoveLimits,
 )
-from tdavq_ros.training.scan import Scan
+from tdavq_ros.training.motion.differential import DiffMove, wrap
+from tdavq_ros.training.motion.scan import Scan
 from tdavq_ros.training.settings import PlannerSettings
 
 STEP, T = 0.5, 0.02  # a task step of 0.5 m, a 50 Hz control period
@@ -627,7 +627,7 @@ def test_more_edges_of_a_move_each_against_a_hand_computed_value():
 
 
 def test_the_angular_ramp_is_at_once_without_an_acceleration_and_limited_with_one():
-    from tdavq_ros.training.move import ramped_turn
+    from tdavq_ros.training.motion.move import ramped_turn
 
     assert ramped_turn(1.5, 0.0, 0.1, 0.0) == 1.5
     assert ramped_turn(1.5, 0.0, 0.1, 0.5) == pytest.approx(0.05)

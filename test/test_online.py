@@ -13,9 +13,9 @@ import pytest
 from tdavq_ros.core import load
 from tdavq_ros.training import run_config
 from tdavq_ros.training.motion import MoveLimits
+from tdavq_ros.training.motion.scan import Scan
 from tdavq_ros.training.online import STOP, OnlineSession
 from tdavq_ros.training.online_status import ERROR, OK, WARN, Hooks
-from tdavq_ros.training.scan import Scan
 from tdavq_ros.training.settings import PlannerSettings
 from tdavq_ros.training.trainer import Phase
 from tdavq_ros.training.trial_log import read_metrics

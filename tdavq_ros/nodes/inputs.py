@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from tdavq_ros.training.scan import Scan
+from tdavq_ros.training.motion.scan import Scan
 
 
 def planar_pose(position: Any, q: Any, std: float = 0.0) -> np.ndarray:
@@ -56,5 +56,5 @@ def wrench_in(msg: Any) -> np.ndarray:
 
 
 def scan_in(msg: Any) -> Scan:
-    """sensor_msgs/LaserScan, with its own geometry (``training/scan.py``)."""
+    """sensor_msgs/LaserScan, with its own geometry (``training/motion/scan.py``)."""
     return Scan(msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, msg.ranges)

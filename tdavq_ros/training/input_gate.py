@@ -8,9 +8,9 @@ node's clock, or a stamp older than the last one accepted on the same input (``o
 (``POSE``) is first checked for its ``orientation`` (a quaternion that is not finite or not of
 unit norm within ``QUAT_TOL``: its yaw means nothing) and, with ``max_pose_std``, for being
 ``uncertain`` (a localiser that has lost the robot). A scan (``range``) is in the scanner's own
-frame and its beams are checked one by one (``scan.py``): only its stamp is judged here. When an
-input falls silent its last stamp is forgotten (``forget``): a restarted driver may start its
-clock anywhere.
+frame and its beams are checked one by one (``motion/scan.py``): only its stamp is judged here.
+When an input falls silent its last stamp is forgotten (``forget``): a restarted driver may start
+its clock anywhere.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The node converts messages to numpy and calls in; the session answers with the v
 command. ``on_input`` passes a message through the input gate (in lock-step a new period's
 complete observation is the control tick); ``tick`` is a real-time control tick: a silent
 input stops the robot and aborts the trial, else the running move goes on or ends, and an ended
-move is one learner decision (``motion.py``). ``trials`` (a ``TrialCycle``) is what happens
+move is one learner decision (``motion/``). ``trials`` (a ``TrialCycle``) is what happens
 between trials; ``check`` / ``apply`` change a setting at run time; ``statuses`` is what
 ``/diagnostics`` shows. Time comes from the caller (``now``: the node's clock, sim time in
 lock-step) and from the ``wall`` clock given at construction, so it is tested with a fake.

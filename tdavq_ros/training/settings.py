@@ -19,7 +19,7 @@ RESET_MODES = ("service", "operator", "none")
 EXECUTORS = ("events", "single")
 POSE_TYPES = ("pose", "odometry", "pose_with_covariance")
 MOVE_TARGETS = ("auto", "lattice", "step")
-#: how the base takes a velocity (training/motion.py): any planar direction, or linear.x and
+#: how the base takes a velocity (training/motion/): any planar direction, or linear.x and
 #: angular.z only (turn in place, then drive)
 DRIVES = ("holonomic", "differential")
 

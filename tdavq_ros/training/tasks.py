@@ -9,7 +9,7 @@ and cells gather along walls and barriers):
 - reaching the goal (maze: the pose inside the goal region; peg: the tip ``insert_depth`` below
   the surface) gives ``goal_reward`` and ends the trial;
 - a blocked move costs ``bump_penalty``: headless, the pose moved less than half the commanded
-  step in one world step; online, the move's motion primitive was blocked (``motion.py``: the
+  step in one world step; online, the move's motion primitive was blocked (``motion/``: the
   robot stood still over a window, or pushed against a contact). A wall, the barrier, the
   surface or a workspace limit. This is the only other non-zero reward; it is what makes
   accReward leave zero inside a cell, so codewords are appended along walls and barriers,

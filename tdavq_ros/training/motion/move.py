@@ -1,7 +1,7 @@
 """A move's pieces (ROS-free): its limits resolved from the settings, the running fit of its
-stall window, the lattice it ends on, the holonomic move itself and the command ramps.
-``motion.py`` says what a move is and holds the running one; ``differential.py`` is the move of
-a base that turns in place."""
+stall window, the lattice it ends on, the holonomic move itself and the command ramps. The
+package's ``__init__`` says what a move is, ``running.py`` holds the running one and
+``differential.py`` is the move of a base that turns in place."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-from .settings import DRIVES
+from ..settings import DRIVES
 
 HOLONOMIC, DIFFERENTIAL = DRIVES
 REACHED, BLOCKED, TIMEOUT = "reached", "blocked", "timeout"
