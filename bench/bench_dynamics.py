@@ -102,6 +102,26 @@ for _rtf in (0.5, 1.0, 5.0, 10.0):  # a holonomic base on a free-running /clock
     ROWS[f"freerun x{_rtf:g}"] = ({"tau": 0.3, "pose_noise": 0.01, "mode": "freerun",
                                    "rtf": _rtf}, {})  # fmt: skip
 ROWS = {k: (dict(a), dict(b)) for k, (a, b) in ROWS.items()}
+#: rows against the wheeled driver (``test/wheeled_driver.py``: PyBullet's Husky with wheel
+#: physics at a TurtleBot3's footprint, free-running on /clock, its own starts, which every row
+#: of a seed shares) in its 8 x 6-cell room: (driver arguments, planner parameters). Run them
+#: with ``--rows tb3...`` and ``--trials 80``; ratios against the first of them that runs.
+LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
+TB3_SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
+AMCL = (*LASER, "--amcl", "--odom-origin", "--slip", "0.02", "--amcl-jump", "0.3",
+        "--amcl-jump-every", "15")  # fmt: skip
+TB3_AMCL = {**TB3_SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
+            "max_pose_std": 0.3}  # fmt: skip
+WHEELED = {
+    "tb3 odom": ((), {}),
+    "tb3 laser": (LASER, TB3_SCAN),
+    "tb3 amcl": (AMCL, TB3_AMCL),
+    **{f"tb3 laser stop {d:g}": (LASER, {**TB3_SCAN, "stop_distance": d})
+       for d in (0.175, 0.3, 0.4)},
+    "tb3 odom halt off": ((), {"halt_time": 0.0}),
+    "tb3 laser pose state": (LASER, {**TB3_SCAN, "lattice_state": False}),
+}  # fmt: skip
+ROWS.update({k: ({}, {}) for k in WHEELED})  # (named in --rows; run by run_wheeled)
 
 
 def sim_args(row: dict, rate: float, step_m: float) -> list[str]:
@@ -316,6 +336,7 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=10.0, help="control rate = sim rate (Hz)")
     ap.add_argument("--rows", default=",".join(ROWS), help="comma-separated rows")
     ap.add_argument("--against", default="ideal", help="the reference row (run first)")
+    ap.add_argument("--rtf", type=float, default=4.0, help="the wheeled rows' real-time factor")
     ap.add_argument(
         "--set",
         action="append",
@@ -347,6 +368,8 @@ def main() -> None:
 
     def one(name: str) -> dict:
         sim_row, pl_row = ROWS[name]
+        if name in WHEELED:
+            return run_wheeled(name, args.trials, args.seed, args.rtf)
         with tempfile.TemporaryDirectory() as tmp:
             return run_row(args.task, args.trials, args.seed, sim_row, pl_row, args.rate,
                            Path(tmp), claim_domain())  # fmt: skip
@@ -357,6 +380,49 @@ def main() -> None:
         futures = {pool.submit(one, n): n for n in names[1:]}
         for f in as_completed(futures):
             print(line(futures[f], f.result(), paired(f.result(), ref)), flush=True)
+
+
+def run_wheeled(name: str, trials: int, seed: int, rtf: float) -> dict:
+    """A wheeled row (``WHEELED``): its summary as ``summarize`` has it where the driver
+    says (contacts begun per 100 decisions as ``contacts100``; the share of physics steps
+    in contact), and the issue's figures: the last 30 trials' success and decisions over the
+    shortest lattice path."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+    from wheeled_run import run
+
+    driver, planner = WHEELED[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        r = run(Path(tmp), claim_domain(), trials=trials, seed=seed, rtf=rtf, driver=driver,
+                planner={**planner, **ROWS[name][1]})  # fmt: skip
+    m, st = r.metrics, r.stats
+    n = len(r.steps)
+    ok = r.success
+    win = np.convolve(ok, np.ones(50), "valid") / 50 if n >= 50 else np.zeros(0)
+    last = r.last(30)
+    print(f"  {name}: last 30 success {last['success']:.2f}, decisions / shortest path "
+          f"{last['path_ratio']:.2f}, contact share {r.contact_share:.3f}, contacts per 100 "
+          f"decisions {r.contacts_per_100:.2f}, sim {st.get('sim_s', 0):.0f} s in "
+          f"{r.wall:.0f} s wall", flush=True)  # fmt: skip
+    return {
+        "trials": n,
+        "first90": int(np.argmax(win >= 0.9)) + 50 if (win >= 0.9).any() else -1,
+        "last50": float(ok[-50:].mean()) if n else float("nan"),
+        "steps": float(np.median(r.steps[-50:][ok[-50:] > 0])) if ok[-50:].any() else np.nan,
+        "mean_steps": float(r.steps[-50:][ok[-50:] > 0].mean()) if ok[-50:].any() else np.nan,
+        "cells": int(m["cells"][-1]) if n else 0,
+        "decisions_s": float(r.steps.sum()) / r.wall,
+        "sim_per_decision": st.get("sim_s", np.nan) / max(r.steps.sum(), 1),
+        "wall_per_decision": r.wall / max(r.steps.sum(), 1),
+        "bumps100": float("nan"),
+        "obstacles100": float("nan"),
+        "false100": float("nan"),
+        "contacts100": r.contacts_per_100,
+        "contact_share": r.contact_share,
+        "turning": 0.0,
+        "cmd_rate": float("nan"),
+        "per_trial": np.stack([r.steps, ok], axis=1) if n else np.zeros((0, 2)),
+        "starts": np.array(st.get("starts", []))[:n, :2] if n else np.zeros((0, 2)),
+    }
 
 
 def _number(text: str) -> bool:

@@ -17,11 +17,12 @@ from tdavq_ros.training.motion import (
     STOP,
     TIMEOUT,
     TURN_BLOCKED,
+    DiffMove,
     Motion,
     Move,
     MoveLimits,
+    wrap,
 )
-from tdavq_ros.training.motion.differential import DiffMove, wrap
 from tdavq_ros.training.motion.scan import Scan
 from tdavq_ros.training.settings import PlannerSettings
 
@@ -660,3 +661,104 @@ def test_a_wedged_turn_is_blocked_exactly_when_its_window_has_passed():
     m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim)
     outs = [m.observe((0.0, 0.0, 0.0), k * 0.02) for k in range(1, 27)]
     assert outs.index(TURN_BLOCKED) == 24  # the 25th pose, at 0.5 s
+
+
+# -- a laser that stops the robot only for what is in its way; bumps seen in about a second --
+
+
+def wall_ahead(robot: Unicycle, wall_x: float, n: int = 360) -> Scan:
+    """A laser's scan of a wall across x = ``wall_x`` (east of the robot) from where the
+    unicycle is: beams from angle -pi in its frame, 3.5 m range, no return beyond."""
+    a = -math.pi + np.arange(n) * (2 * math.pi / n)
+    c = np.cos(robot.yaw + a)
+    with np.errstate(divide="ignore"):
+        r = np.where(c > 1e-9, (wall_x - robot.x) / c, np.inf)
+    return Scan(-math.pi, 2 * math.pi / n, 0.12, 3.5, np.where(r <= 3.5, r, np.inf))
+
+
+@pytest.mark.parametrize("stop", [0.175, 0.25, 0.3, 0.4])
+def test_a_wall_beyond_the_moves_end_never_ends_it_whatever_stop_distance(stop):
+    """A cell beside a wall: its lattice point (0.5 m east) lies 0.25 m from the wall, and the
+    robot is 0.125 m in radius. With every stop_distance from the radius + 0.05 m to 0.4 m the
+    move into it reaches its end, a 360-beam scan showing the wall all the way (before this
+    rule a stop_distance over 0.25 m stopped it short: an obstacle, the cell cut off). The same
+    wall 0.1 m past the end (within the radius) stops the move before it starts."""
+    lim = limits(stop_distance=stop, robot_radius=0.125, approach_velocity_scaling_dist=0.2)
+    for wall_x, want in ((0.75, REACHED), (0.6, OBSTACLE)):
+        robot = Unicycle(0.0, 0.0, 0.0)
+        m = Motion(lim, COMPASS)
+        v = m.start(1, robot.pose(), 1.0, wall_ahead(robot, wall_x))
+        if want == OBSTACLE:
+            assert v == OBSTACLE
+            continue
+        t = 1.0
+        for _ in range(500):
+            robot.step(v, T)
+            t += T
+            out = m.move.observe(robot.pose(), t, None, wall_ahead(robot, wall_x))
+            if out is not None:
+                break
+            v = m.command(t)
+        assert out == REACHED and robot.x >= 0.9 * STEP, (stop, robot.x)
+
+
+def test_a_scan_is_seen_from_where_the_scanner_has_moved_to():
+    """A return 1 m ahead, seen after driving 0.4 m forward: 0.6 m ahead; after turning left
+    by 90 degrees as well: 0.6 m to the right (the scanner's -y)."""
+    sc = Scan(-0.01, 0.01, 0.05, 10.0, [1.0, 1.0, 1.0])  # three beams around straight ahead
+    ahead = sc.moved(0.4, 0.0, 0.0)
+    assert ahead.ahead(0.0, 0.05) == pytest.approx(0.6, abs=1e-3)
+    right = sc.moved(0.4, 0.0, math.pi / 2)
+    assert right.ahead(-math.pi / 2, 0.05) == pytest.approx(0.6, abs=1e-3)
+    assert right.ahead(0.0, 0.05) == math.inf
+    assert len(right) == len(sc) == 3
+
+
+class LateUnicycle(Unicycle):
+    """A unicycle whose commands act only ``delay`` s after they were sent (command latency)."""
+
+    def __init__(self, delay: float, **kw) -> None:
+        super().__init__(**kw)
+        self.queue: list = []
+        self.delay, self.t = delay, 0.0
+
+    def step(self, cmd, dt, n=20):
+        self.t += dt
+        self.queue.append((self.t + self.delay, cmd))
+        now = STOP
+        while self.queue and self.queue[0][0] <= self.t + 1e-9:
+            now = self.queue.pop(0)[1]
+        self.now = getattr(self, "now", STOP) if now is STOP and self.queue else now
+        super().step(self.now, dt, n)
+
+
+def test_a_base_that_hits_a_wall_at_speed_is_blocked_in_about_halt_time_not_stall_time():
+    """Driving east at 0.5 m/s into a wall 0.3 m off: with halt_time 0.5 s the move is blocked
+    within 0.5 s and three periods of the contact; with halt_time 0 only stall_time (3 s)
+    after the drive began. A base that never got going (pressed against the wall from the
+    start) is left to stall_time, and one whose commands act 0.8 s late, in free space, is
+    never read as halted: it had not got going."""
+    for halt, within in ((0.5, 0.5 + 3 * T), (0.0, None)):
+        robot = Unicycle(0.0, 0.0, 0.0, wall_x=0.3)
+        m = Motion(limits(stall_time=3.0, halt_time=halt), COMPASS)
+        v, t, hit = m.start(1, robot.pose(), 1.0), 1.0, None
+        for _ in range(400):
+            robot.step(v, T)
+            t += T
+            if hit is None and robot.x >= 0.3 - 1e-3:  # within a substep of it
+                hit = t
+            out = m.move.observe(robot.pose(), t)
+            if out is not None:
+                break
+            v = m.command(t)
+        assert out == BLOCKED and hit is not None
+        if within is not None:
+            assert t - hit <= within, (t - hit, halt)
+        else:
+            assert t - 1.0 >= 3.0 - 1e-9
+    pressed = Unicycle(0.0, 0.0, 0.0, wall_x=0.0)
+    out, t, _ = drive(Motion(limits(stall_time=2.0, halt_time=0.5), COMPASS), pressed, 1)
+    assert out == BLOCKED and t - 1.0 == pytest.approx(2.0, abs=T)
+    late = LateUnicycle(0.8, x=0.0, y=0.0, yaw=0.0)
+    out, t, _ = drive(Motion(limits(stall_time=3.0, halt_time=0.5), COMPASS), late, 1)
+    assert out == REACHED and late.x >= 0.45

@@ -468,6 +468,8 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
     assert tr.budget == 5
     s.apply("max_pose_std", 0.4)
     assert s.gate.max_pose_std == 0.4
+    s.apply("lattice_state", False)
+    assert s.s.lattice_state is False
     lim = s.motion.limits
     for name, value, field, want in [
         ("rotate_to_heading_angular_vel", 2.5, "angular_speed", 2.5),
@@ -485,6 +487,7 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
         ("contact_force", 3.0, "contact_force", 3.0),
         ("approach_velocity_scaling_dist", 0.2, "approach", 0.2),
         ("min_approach_linear_velocity", 0.1, "approach_floor", 0.1),
+        ("halt_time", 0.3, "halt", 0.3),
     ]:
         assert getattr(lim, field) != want, name  # a real change
         s.apply(name, value)
@@ -505,6 +508,7 @@ def test_every_run_time_setting_reaches_the_part_that_uses_it(tmp_path):
 def test_every_run_time_setting_has_a_test_of_where_it_lands():
     """The run-time settings the test above (or another named here) applies: a new one that
     nobody checks fails here, so no ``ros2 param set`` is answered "successful" and ignored."""
+    import importlib
     import inspect
 
     from tdavq_ros.core import schema
@@ -518,6 +522,8 @@ def test_every_run_time_setting_has_a_test_of_where_it_lands():
                           "merges_are_logged",
         "stop_distance": "test_stop_distance_cannot_be_turned_on_at_run_time_without_a_scan_"
                          "subscribed",
+        "relocalization_jump": "test_localization::test_the_localisers_limits_apply_at_run_time",
+        "map_pose_travel": "test_localization::test_the_localisers_limits_apply_at_run_time",
     }  # fmt: skip
     names = {n for n in schema.runtime(PlannerSettings)}
     names |= {f"learner.{n}" for n in schema.runtime(run_config.LearnerConfig)}
@@ -527,7 +533,8 @@ def test_every_run_time_setting_has_a_test_of_where_it_lands():
                         "learner.epsilon_schedule"}  # the schedule: as epsilon_start  # fmt: skip
     assert untested <= learner_schedule, untested
     for test in elsewhere.values():
-        assert test in globals(), test
+        module, _, name = test.rpartition("::")
+        assert name in (vars(importlib.import_module(module)) if module else globals()), test
 
 
 def test_merge_and_save_answers_say_the_counts_and_the_failures(tmp_path):
@@ -1360,3 +1367,31 @@ def test_an_online_session_keeps_a_bounded_window_of_trial_results(tmp_path, mon
     assert 10 <= len(kept) <= 20 and max(sizes) <= 20
     assert [x.trial for x in kept] == list(range(46 - len(kept), 46))
     assert len(read_metrics(tmp_path / "run.trials.csv")["trial"]) == 45
+
+
+def test_the_learner_sees_the_lattice_point_a_move_ended_near_not_the_pose(tmp_path):
+    """Lattice moves: a base that stopped 0.05 m short of its lattice point and 0.03 m to the
+    side is, to the learner, on the point (the trial's lattice, anchored at its first pose);
+    with lattice_state false, where it measured itself; a pose on the point is passed as it
+    is (the ideal sim's numbers unchanged)."""
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    r.into_trial()
+    ax, ay = (float(v) for v in s.anchor[:2])
+    seen = []
+    observe = s.trainer.observe
+    s.trainer.observe = lambda obs, blocked: (
+        seen.append(obs["pose"].copy()) or observe(obs, blocked)
+    )
+    r.pose([ax + 0.45, ay + 0.03])
+    s._decide("reached", r.stamp)
+    assert seen[-1][:2] == pytest.approx([ax + 0.5, ay])
+    s.apply("lattice_state", False)
+    r.pose([ax + 0.45, ay + 0.03])
+    s._decide("reached", r.stamp)
+    assert seen[-1][:2] == pytest.approx([ax + 0.45, ay + 0.03])
+    on = np.array([ax + 1.0, ay - 0.5])
+    from tdavq_ros.training.online import snap
+
+    assert snap(on, s.anchor, 0.5) is on

@@ -1,7 +1,9 @@
 """The planner on a base it did not model: PyBullet's Husky, a skid-steer URDF with wheel physics
-(``wheeled_driver.py``), free-running on /clock at 20 times real time as Gazebo runs,
-connected as a TurtleBot3 user connects one (``/odom`` as nav_msgs/Odometry, ``/cmd_vel`` as
-plain Twist, a homing service): differential commands only, and it learns the room."""
+(``wheeled_driver.py``), free-running on /clock as Gazebo runs, connected as a TurtleBot3 user
+connects one (``/odom`` as nav_msgs/Odometry, ``/cmd_vel`` as plain Twist, a homing service):
+differential commands only, and it learns the room. Then the sensors a mobile robot carries,
+one test each (``wheeled_run.py``): odometry alone, where a bump must cost little; a 360-beam
+laser at 5 Hz; AMCL's latched pose that comes only on motion, composed with odometry."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from rostest_util import BIN, new_domain, ros_env, start
 from wheeled_driver import ROOM_TASK, STARTS, WALL
+from wheeled_run import run
 
 from tdavq_ros.training.trial_log import read_metrics
 
@@ -69,3 +72,66 @@ def test_a_skid_steer_husky_learns_a_small_room_with_differential_commands_only(
     mean_path = np.mean([shortest(s) for s in STARTS])
     assert success[-10:].mean() >= 0.9, m
     assert np.median(steps[-10:][success[-10:] > 0]) <= 1.5 * mean_path, m
+
+
+# -- a TurtleBot3-sized base in a room of 8 x 6 cells of 0.5 m (18 start cells, a mean shortest
+# path of 6.7 moves), at 0.3 m/s; each run learns for 40 trials, epsilon 0.4 down to 0.05 over
+# 25, and is judged on its last 10 (the benchmark's wheeled rows run the issue's 80) ----------
+
+FAST = {"epsilon_decay_trials": 25}
+LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
+SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
+
+
+def learnt(r, n: int = 10) -> None:
+    """The last ``n`` trials reach the goal (all but one at least) in at most 1.5 times the
+    shortest lattice path, summed over those that did."""
+    last = r.last(n)
+    assert len(r.steps) >= 40, r.log[-3000:]
+    assert last["success"] >= 0.9 and last["path_ratio"] <= 1.5, (last, r.steps.tolist())
+
+
+def test_on_odometry_alone_a_bump_costs_little_and_the_room_is_learnt(tmp_path):
+    """No laser: a bump is a contact, seen by the halt rule in about halt_time (0.5 s) once a
+    base that got going stops, not by stall_time's window of 5 s: the base touches a wall in
+    under 5 % of the time (the issue measured 20 % before), and learns."""
+    r = run(tmp_path, new_domain(), trials=40, rtf=8.0, learner=FAST, timeout=400)
+    assert r.code == 0, r.log[-3000:]
+    learnt(r)
+    assert r.contact_share <= 0.05, (r.contact_share, r.stats)
+    assert "halt_time 0.5 s" in r.log
+
+
+def test_with_a_laser_the_room_is_learnt_and_walls_are_not_touched(tmp_path):
+    """A 360-beam laser at 5 Hz with 1 cm of noise on /scan and stop_distance 0.3 m, more than
+    the 0.25 m a lattice point beside a wall has: no cell is cut off (moves into those cells
+    reach them), at most one wall contact per 100 decisions, and the learner does not collapse
+    into a loop between two free cells (the issue's trials 30-39 ran to the step limit)."""
+    r = run(tmp_path, new_domain(), trials=40, rtf=8.0, driver=LASER,
+            planner={**SCAN, "stop_distance": 0.3}, learner=FAST, timeout=400)  # fmt: skip
+    assert r.code == 0, r.log[-3000:]
+    learnt(r)
+    assert r.contacts_per_100 <= 1.0, (r.contacts_per_100, r.stats)
+    assert r.stats["scans"] > 1000
+
+
+def test_with_amcl_the_first_command_needs_no_motion_and_no_trial_ends_silent(tmp_path):
+    """AMCL as nav2_amcl publishes: one latched pose 3 s after the planner started, then only
+    after 0.25 m or 0.2 rad of motion; odometry from its own origin, drifting with 2 % wheel
+    slip, and a relocalisation jump of 0.3 m every 15th pose, each way. The planner composes
+    the map pose from the two: the first command goes out within 2 s of sim time of the
+    localiser's first pose, no trial ends as silent (aborted), the jumps end moves without
+    learning from them, and the room is learnt in the map frame."""
+    drv = (*LASER, "--amcl", "--odom-origin", "--slip", "0.02", "--amcl-jump", "0.3",
+           "--amcl-jump-every", "15")  # fmt: skip
+    pl = {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
+          "max_pose_std": 0.3}  # fmt: skip
+    r = run(tmp_path, new_domain(), trials=40, rtf=8.0, driver=drv, planner=pl, learner=FAST,
+            timeout=400, planner_first=3.0)  # fmt: skip
+    assert r.code == 0, r.log[-3000:]
+    st = r.stats
+    assert st["amcl_up"] is not None and st["first_move"] is not None, st
+    assert st["first_move"] - st["amcl_up"] <= 2.0, st
+    assert "aborted" not in set(r.metrics["end"]), r.metrics["end"]
+    assert st["jumps"] >= 4 and "relocalised by 0.3" in r.log
+    learnt(r)

@@ -88,9 +88,10 @@ RANGE_MIN, RANGE_MAX = 0.12, 3.5  # the laser's (m): a TurtleBot3's LDS-01
 UPDATE_MIN_D, UPDATE_MIN_A = 0.25, 0.2  # nav2_amcl's defaults (m, rad)
 
 
-def room_task(room: str, **planner: object) -> str:
+def room_task(room: str, learner: dict | None = None, **planner: object) -> str:
     """A task file for a room: the planner's section (a differential base on /odom in
-    ``odom``, homed by ``/driver/home``, sim time) with ``planner``'s keys added or replaced."""
+    ``odom``, homed by ``/driver/home``, sim time) with ``planner``'s keys added or replaced,
+    and ``learner``'s in its learner group."""
     r = ROOMS[room]
     speed = 0.8 if room == "husky" else 0.3
     base = {
@@ -112,6 +113,7 @@ def room_task(room: str, **planner: object) -> str:
         "      delta: 0.9", "      alpha: 0.3", "      gamma: 0.9", "      lam: 0.8",
         "      epsilon_start: 0.4", "      epsilon_end: 0.05",
         f"      epsilon_decay_trials: {20 if room == 'husky' else 40}",
+        *(f"      {k}: {json.dumps(v)}" for k, v in (learner or {}).items()),
         "    run:", "      trials: 1000", f"      max_steps: {25 if room == 'husky' else 150}",
     ]  # fmt: skip
     return "\n".join(lines) + "\n"

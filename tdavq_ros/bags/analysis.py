@@ -358,12 +358,14 @@ def _decisions(rows: list[list[float]], out: Path) -> str:
     d = np.array(rows)
     dur = (d[:, 1] - d[:, 0]) * 1e3
     plots.histogram(dur, out / "move_time.png", "Time per decision (one move)", "move time (ms)")
-    share = [100.0 * float(np.mean(d[:, 3] == k)) for k in range(5)]
+    share = [100.0 * float(np.mean(d[:, 3] == k)) for k in range(6)]
     span = d[-1, 1] - d[0, 1]
     rate = f", {(len(d) - 1) / span:.1f} decisions/s" if span > 0 else ""
     more = ""  # a differential base's blocked turns, a scanner's obstacles, time turning
     if share[3] or share[4]:
         more += f", turn blocked {share[3]:.0f} %, obstacle {share[4]:.0f} %"
+    if share[5]:  # a localiser's jumps ended moves (map_pose)
+        more += f", relocalised {share[5]:.0f} %"
     turning = float(d[:, 6].sum()) if d.shape[1] > 6 else 0.0
     total = float((d[:, 1] - d[:, 0]).sum())
     if turning > 0 and total > 0:

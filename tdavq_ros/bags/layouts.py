@@ -12,7 +12,8 @@ import numpy as np
 TRIAL_FIELDS = "trial,steps,return,success,cells,epsilon"
 #: ~/decision: rows of ended moves (``layout.dim = [("rows", m), (DECISION_FIELDS, 7)]``),
 #: published a few times a second; outcome 0 reached, 1 blocked, 2 timed out, 3 a turn in
-#: place blocked, 4 an obstacle the scan showed; turn_time: s the move turned in place
+#: place blocked, 4 an obstacle the scan showed, 5 ended by a localiser's jump (no learner step);
+#: turn_time: s the move turned in place
 DECISION_FIELDS = "t_start,t_end,action,outcome,progress,trial,turn_time"
 #: the layout before turn_time (bags recorded until 2026-12-23): read with turn_time 0
 DECISION_FIELDS_6 = "t_start,t_end,action,outcome,progress,trial"

@@ -41,6 +41,7 @@ INPUTS = {
     },
     "wrench": (WrenchStamped, inputs.wrench_in),
     "range": (LaserScan, inputs.scan_in),
+    "map_pose": (PoseWithCovarianceStamped, inputs.pose_cov_in),
 }
 
 
@@ -56,7 +57,8 @@ class Planner(LifecycleNode):
         super().__init__("tdavq_planner", **node_kwargs)
         self.task_path: Path
         self.file_keys: list[str]
-        self.task_path, self.file_keys = declare(self)  # bad task file: ValueError, exit 2
+        # a bad task file: ValueError, exit 2
+        self.task_path, self.file_keys, self.file_cfg = declare(self)
         self.session: OnlineSession | None = None
         self.configure_error = ""
         self.lockstep = False
@@ -170,22 +172,32 @@ class Planner(LifecycleNode):
             if self.session.scanning
             else ""
         )
+        if s.map_pose:
+            scan += f", the pose composed with a localiser's on map_pose (in {s.frame_id})"
+        # where the task came from: the file, or parameters (a --params-file, -p) over it
+        source = cfg.path if cfg == self.file_cfg else f"parameters over {cfg.path}"
         log.info(
-            f"task {cfg.task.kind} ({cfg.path}), {a.kind} learner with {a.n_cells} cells at "
+            f"task {cfg.task.kind} ({source}), {a.kind} learner with {a.n_cells} cells at "
             f"trial {a.trial}, {s.drive} drive, commands at {s.control_rate} Hz of {clock}, "
             f"moves of {lim.step:.3g} m at {lim.speed:.3g} m/s (stall_time "
-            f"{lim.stall_time:.3g} s, step_timeout {lim.step_timeout:.3g} s), inputs "
+            f"{lim.stall_time:.3g} s, halt_time {lim.halt:.3g} s, step_timeout "
+            f"{lim.step_timeout:.3g} s), inputs "
             f"{', '.join(self.session.task.needs)}{scan}, reset_mode {s.reset_mode}"
         )
 
     def _make_endpoints(self, s: Any) -> None:
         log, session = self.get_logger(), self.session
         qos = ros_io.LOCKSTEP_QOS if self.lockstep else ros_io.sensor_qos(s.input_depth)
-        for name in (*session.task.needs, *(("range",) if session.scanning else ())):
+        names = (*session.task.needs, *(("range",) if session.scanning else ()),
+                 *(("map_pose",) if s.map_pose else ()))  # fmt: skip
+        for name in names:
             mtype, conv = INPUTS[name][s.pose_type] if name == "pose" else INPUTS[name]
             events = ros_io.warn_only_sub(log, name)
+            # a localiser's pose is latched (AMCL: reliable, transient local, depth 1): its
+            # first one, sent before the planner was up, is received
+            q = ros_io.LATCHED_QOS if name == "map_pose" else qos
             sub = self.create_subscription(
-                mtype, name, self._input(name, conv), qos, event_callbacks=events
+                mtype, name, self._input(name, conv), q, event_callbacks=events
             )
             self.entities.append(sub)
             self.topics[name] = sub.topic_name

@@ -129,7 +129,7 @@ class PlannerOutputs:
     def decision(self, d: Any) -> None:
         """An ended move: ``[t_start, t_end, action, outcome, progress, trial, turn_time]``
         (outcome: its index in ``motion.OUTCOMES``: 0 reached, 1 blocked, 2 timed out, 3 turn
-        blocked, 4 obstacle)."""
+        blocked, 4 obstacle, 5 relocalized)."""
         code = OUTCOMES.index(d.outcome)
         self.decision_rows.add(
             [d.t_start, d.t_end, d.action, code, d.progress, d.trial, d.turn_time]

@@ -21,22 +21,24 @@ from tdavq_ros.training.run_config import GROUPS, RunConfig, RunParams
 from tdavq_ros.training.settings import PlannerSettings
 
 
-def declare(node: Any) -> tuple[Path, list[str]]:
-    """Declare every parameter on ``node``; returns the task file and the task-file keys.
-    Raises ValueError for an unreadable task file or one with an unknown key."""
+def declare(node: Any) -> tuple[Path, list[str], RunConfig]:
+    """Declare every parameter on ``node``; returns the task file, the task-file keys and the
+    run configuration the file alone gives (what the parameters are compared with, to say
+    where the settings came from). Raises ValueError for an unreadable task file or one with
+    an unknown key."""
     f, spec = schema.specs(PlannerSettings)["task_file"]
     name = node.declare_parameter(
         "task_file", f.default, ros_io.descriptor("task_file", spec.doc, "", read_only=True)
     ).value
     path = Path(name) if name else run_config.config_dir() / "open_maze.yaml"
     values = run_config.read_params(path, run_config.PLANNER_NODE)
-    RunConfig.from_params(values, path)  # an unknown or bad key in the file: ValueError
+    from_file = RunConfig.from_params(values, path)  # an unknown or bad key: ValueError
     ros_io.declare_settings(node, PlannerSettings, "", values, skip=("task_file",))
     keys: list[str] = []
     for group, classes in GROUPS.items():
         for cls in classes:
             keys += ros_io.declare_settings(node, cls, f"{group}.", values)
-    return path, keys
+    return path, keys, from_file
 
 
 def read(node: Any, path: Path, keys: list[str]) -> tuple[RunConfig, PlannerSettings]:

@@ -27,6 +27,8 @@ REASONS = ("nan", "frame", "orientation", "uncertain", "stale", "future", "order
 #: what a pose from the node holds (``nodes/inputs.pose_in``): position (m), yaw (rad), the
 #: orientation quaternion's squared norm, the position's standard deviation (m)
 POSE = ("x", "y", "yaw", "q_norm2", "std")
+#: the inputs that are poses: the robot's (odometry beside a localiser) and a localiser's
+POSES = ("pose", "map_pose")
 #: how far from 1 a quaternion's squared norm may be (float32 drivers are within 1e-6)
 QUAT_TOL = 0.01
 
@@ -39,11 +41,15 @@ class InputGate:
         stale_after: float,
         max_future: float,
         max_pose_std: float,
+        frames: dict[str, str] | None = None,
+        raw: tuple[str, ...] = (),
     ) -> None:
         """``reject_value(name, value)`` is the task's check (None: plausible); ``stale_after``,
         ``max_future`` (s) and ``max_pose_std`` (m) 0: off, as the planner's settings of those
-        names."""
-        self.frame = frame
+        names. ``frames``: an input's own frame where it is not ``frame`` (odometry beside a
+        localiser); ``raw``: inputs whose values the task does not judge (odometry in its own
+        frame: only finite), as the pose composed from them is."""
+        self.frame, self.frames, self.raw = frame, frames or {}, raw
         self.reject_value = reject_value
         self.stale_after, self.max_future = stale_after, max_future
         self.max_pose_std = max_pose_std
@@ -64,15 +70,18 @@ class InputGate:
     def why(self, name: str, frame: str, value: Any, stamp: float, now: float) -> str | None:
         """The reason a message is rejected, or None (nothing is counted or remembered)."""
         if name != "range":  # a scan's frame is the scanner's, its beams judged one by one
-            if frame != self.frame:
+            if frame != self.frames.get(name, self.frame):
                 return "frame"
-            if name == "pose" and len(value) == len(POSE):  # else a bare position (headless)
+            if name in POSES and len(value) == len(POSE):  # else a bare position (headless)
                 if not abs(value[3] - 1.0) <= QUAT_TOL:  # NaN fails too
                     return "orientation"
                 if self.max_pose_std > 0.0 and not value[4] <= self.max_pose_std:
                     return "uncertain"
                 value = value[:2]  # the task judges the position
-            why = self.reject_value(name, value)
+            if name in self.raw:  # in its own frame: the task judges what is made of it
+                why = None if math.isfinite(sum(value)) else "nan"
+            else:
+                why = self.reject_value("pose" if name in POSES else name, value)
             if why is not None:
                 return why
         if not math.isfinite(stamp):

@@ -17,7 +17,19 @@ from collections.abc import Callable
 from typing import Any
 
 from .input_gate import InputGate
-from .motion import DIFFERENTIAL, MOTION_SETTINGS, OBSTACLE, REACHED, STOP, Cmd, Motion, MoveLimits
+from .localization import Localization
+from .motion import (
+    DIFFERENTIAL,
+    MOTION_SETTINGS,
+    OBSTACLE,
+    REACHED,
+    RELOCALIZED,
+    STOP,
+    Cmd,
+    Motion,
+    MoveLimits,
+    PoseHistory,
+)
 from .online_status import (
     Faults,
     Hooks,
@@ -61,10 +73,21 @@ class OnlineSession:
                 "move in any planar direction at once (use drive: holonomic)"
             )
         self.period = 1.0 / settings.control_rate
+        self.loc: Localization | None = None  # map_pose: the pose composed from a localiser's
+        if settings.map_pose:
+            if lockstep or cfg.task.kind != "maze":
+                raise ValueError(
+                    "map_pose: true composes a localiser's pose with odometry on a mobile base "
+                    "(a maze task, real or sim time), not in lock-step or on a peg"
+                )
+            self.loc = Localization(settings.relocalization_jump, settings.map_pose_travel)
+        composed = {"pose": settings.odom_frame} if self.loc else {}
         self.gate = InputGate(
             settings.frame_id, self.task.reject, settings.stale_after, settings.max_future,
-            settings.max_pose_std,
+            settings.max_pose_std, composed, tuple(composed),
         )  # fmt: skip
+        # where the robot was at a stamp (a scan's): the pose input's own poses
+        self.history = self.loc.history if self.loc else PoseHistory()
         self.trainer = open_trainer(
             cfg, self.task, settings, background=background, on_error=h.error, info=h.info
         )
@@ -110,6 +133,12 @@ class OnlineSession:
         """One message. Returns the velocity to command now when it is a lock-step tick."""
         if not self.gate.check(name, frame, value, stamp, now):
             return None
+        if self.loc is not None and name != "range":
+            value = self._localized(name, value, stamp, now)
+            if value is None:
+                return None
+        elif name == "pose":
+            self.history.add(stamp, (float(value[0]), float(value[1]), _yaw(value)))
         self.latest[name] = value
         self.heard[name] = self.wall()
         needs, stamps = self.task.needs, self.gate.stamp
@@ -136,6 +165,47 @@ class OnlineSession:
             self.pending = stamp
             return None
         return v
+
+    def _localized(self, name: str, value: Any, stamp: float, now: float) -> Any:
+        """``map_pose``: a fix (None: nothing more to do with it) or an odometry pose (the map
+        pose made of it, or None: no fix yet, or outside the workspace)."""
+        loc = self.loc
+        if name == "map_pose":
+            if loc.fix(value, stamp):
+                self._relocalized(now)
+            elif self.motion.move is not None:  # a correction: the windows start anew
+                self.motion.move.rebase(now)
+            self.heard[name] = self.wall()
+            return None
+        self.heard["pose"] = self.wall()  # the odometry speaks; the fix is judged apart
+        pose = loc.odometry(value, stamp)
+        if pose is None:
+            return None
+        why = self.task.reject("pose", pose[:2])
+        if why is not None:
+            self.gate.rejected[why] += 1
+            return None
+        return pose
+
+    def _relocalized(self, now: float) -> None:
+        """A relocalisation jump: the running move ends where the robot now is, nothing is
+        learnt from it, and the trial goes on from the new pose."""
+        self.hooks.warn(
+            f"relocalised by {self.loc.loc.last_jump:.2f} m: the running move ends, nothing "
+            "learnt from the jump"
+        )
+        mo, obs = self.motion, self.loc.pose()
+        if self.trainer.phase is not Phase.RUNNING or obs is None or not self.active:
+            return
+        if mo.move is not None:
+            mo.ended(RELOCALIZED, now, self.agent.trial + 1)
+        mo.stop()
+        self.latest["pose"] = obs
+        u = self.trainer.relocate(self._observed())
+        if u >= 0:
+            anchor = self.anchor if self._lattice() else None
+            if mo.start(u, obs, self.obs_t, self.scan(), anchor) == OBSTACLE:
+                mo.held = OBSTACLE  # the learner takes it at the next tick
 
     def reset_answered(self, fut: Any) -> tuple[Cmd, float] | None:
         """The reset service answered; in lock-step, the (velocity, stamp) answering the
@@ -172,6 +242,8 @@ class OnlineSession:
             for k in self.task.needs
             if wall - max(self.heard.get(k, -1e9), since) > self.s.input_timeout
         ]
+        if self.loc is not None and (self.loc.loc.map_odom is None or self.loc.lost()):
+            self.silent.append("map_pose")  # no fix yet, or none over map_pose_travel
         if not self.silent:
             return False
         for k in self.silent:  # a new driver may start its clock anywhere
@@ -185,19 +257,31 @@ class OnlineSession:
         self.motion.stop()
         return True
 
+    def _observed(self) -> dict[str, Any]:
+        """What the learner observes: the latest inputs; with lattice moves and
+        ``lattice_state``, the pose at the trial's lattice point nearest it (``snap``)."""
+        obs = {k: self.latest[k] for k in self.task.needs}
+        if self.s.lattice_state and self.anchor is not None and self._lattice():
+            obs["pose"] = snap(obs["pose"], self.anchor, self.step_m)
+        return obs
+
     def _lattice(self) -> bool:
         mt = self.s.move_target
         return mt == "lattice" or (mt == "auto" and self.cfg.task.kind == "maze")
 
     def scan(self) -> Any:
         """The scan a move may read now, or None: lock-step, that of this period's
-        observation; else one heard within ``input_timeout``."""
+        observation; else one heard within ``input_timeout``, moved to where the robot is
+        now by the poses' motion since its stamp (``Scan.moved``)."""
         sc = self.latest.get("range")
         if sc is None or self.s.stop_distance <= 0.0:
             return None
         if self.lockstep:
             return sc if self.gate.stamp.get("range") == self.gate.stamp.get("pose") else None
-        return sc if self.wall() - self.heard["range"] <= self.s.input_timeout else None
+        if self.wall() - self.heard["range"] > self.s.input_timeout:
+            return None
+        d = self.history.since(self.gate.stamp["range"])
+        return sc if d is None or d == (0.0, 0.0, 0.0) else sc.moved(*d)
 
     def _step(self, now: float) -> Cmd:
         """A control tick: the running move goes on, or ends and the learner decides (one Fig. 3
@@ -248,7 +332,7 @@ class OnlineSession:
             trial = self.agent.trial + 1
             try:
                 blocked = None if outcome is None else outcome != REACHED
-                u = self.trainer.observe({k: self.latest[k] for k in self.task.needs}, blocked)
+                u = self.trainer.observe(self._observed(), blocked)
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
                 self.gate.rejected["learner"] += 1
                 self.hooks.warn(f"state refused: {e}")
@@ -350,6 +434,10 @@ class OnlineSession:
             self.trials.resets.timeout = value
         elif name in ("stale_after", "max_future", "max_pose_std"):
             setattr(self.gate, name, value)
+        elif name == "relocalization_jump" and self.loc is not None:
+            self.loc.jump_limit = value
+        elif name == "map_pose_travel" and self.loc is not None:
+            self.loc.travel_limit = value
         elif name in MOTION_SETTINGS:  # the running move too: max_speed clamps at once
             self.motion.set_limits(MoveLimits.of(self.s, self.step_m, self.period, self._lattice()))
 
@@ -365,4 +453,24 @@ class OnlineSession:
             self.trials.resets.status(tr.phase.value),
             checkpoint_status(tr.saver, tr.log),
             self.faults.status(self.wall()),
+            *((self.loc.status(),) if self.loc is not None else ()),
         ]
+
+
+def _yaw(pose: Any) -> float:
+    """A pose's heading (rad): a bare position (headless) has none."""
+    return float(pose[2]) if len(pose) > 2 else 0.0
+
+
+def snap(pose: Any, anchor: Any, step: float) -> Any:
+    """``pose`` with its position at the nearest point of the lattice of ``step`` anchored at
+    ``anchor`` (a copy; the pose itself when it lies within 1e-9 m of it, as on the ideal
+    sim, whose numbers then stay exactly the headless run's)."""
+    ax, ay = float(anchor[0]), float(anchor[1])
+    x = ax + step * round((float(pose[0]) - ax) / step)
+    y = ay + step * round((float(pose[1]) - ay) / step)
+    if abs(x - pose[0]) <= 1e-9 and abs(y - pose[1]) <= 1e-9:
+        return pose
+    out = pose.copy()
+    out[0], out[1] = x, y
+    return out

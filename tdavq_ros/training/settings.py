@@ -88,6 +88,12 @@ class PlannerSettings:
         "tasks) or auto (lattice on a maze, step on the peg). The ideal sim moves whole steps: "
         "the same moves either way", choices=MOVE_TARGETS, runtime=True,
     )  # fmt: skip
+    lattice_state: bool = setting(
+        True, "lattice moves: the learner's state after a move is the lattice point nearest "
+        "the pose, not the pose itself, so a base that stops short of its lattice points or "
+        "coasts past sees the states the ideal sim's learner sees (false: the pose as "
+        "measured)", runtime=True,
+    )  # fmt: skip
     reach: float = setting(
         0.9, "a move is complete (reached) once the robot has gone this fraction of a task "
         "step along its direction", gt=0.0, le=1.0, runtime=True,
@@ -100,6 +106,12 @@ class PlannerSettings:
     stall_time: float = setting(
         0.0, "s: the window over which a move's progress is judged (0 = 3 move times; a move "
         "time is one task step at the commanded speed)", ge=0.0, le=3600.0, runtime=True,
+    )  # fmt: skip
+    halt_time: float = setting(
+        0.5, "s: a move that got going (at half its commanded speed) and then, over this "
+        "window, went slower than min_progress of its command has run into something: "
+        "blocked in about this long after a contact, not stall_time (0 = off; give it three "
+        "pose periods at least)", ge=0.0, le=3600.0, runtime=True,
     )  # fmt: skip
     step_timeout: float = setting(
         0.0, "s: a move not complete after this ends as blocked, counted as timed out "
@@ -164,6 +176,24 @@ class PlannerSettings:
         "robot that is lost is not a state (0 = off)", ge=0.0, le=1e6, runtime=True,
     )  # fmt: skip
     frame_id: str = setting("map", "frame the pose/wrench must be in (others are rejected)")
+    # -- a localiser that speaks only on motion (AMCL) ------------------------------------------
+    map_pose: bool = setting(
+        False, "the pose is the localiser's last geometry_msgs/PoseWithCovarianceStamped on "
+        "`map_pose` (AMCL's amcl_pose: latched, then only after the robot moved; in frame_id) "
+        "composed with the odometry on `pose` (in odom_frame) since its stamp, as TF's "
+        "map -> odom gives it, at the odometry's rate (mazes, real or sim time)",
+    )  # fmt: skip
+    odom_frame: str = setting("odom", "map_pose: the frame the odometry on `pose` must be in")
+    relocalization_jump: float = setting(
+        0.15, "m: map_pose: a localiser pose that moves the pose now by more than this ends "
+        "the running move and nothing is learnt from the jump (smaller ones correct it in "
+        "place)", gt=0.0, le=1e6, runtime=True,
+    )  # fmt: skip
+    map_pose_travel: float = setting(
+        1.0, "m: map_pose: the odometry may carry the pose this far past the localiser's last "
+        "pose; beyond, the localiser is taken to be gone and the robot stops (AMCL speaks "
+        "every 0.25 m of motion by default)", gt=0.0, le=1e6, runtime=True,
+    )  # fmt: skip
     input_depth: int = setting(
         5, "queue depth of each input subscription in real time (best-effort sensor QoS; "
         "/diagnostics counts what arrives)", ge=1, le=10000,

@@ -18,6 +18,8 @@ hands the trainer one complete observation at a time and commands the action it 
 
 ``abort_trial()`` ends a running trial without learning from the cut (an input went silent, the
 node was deactivated): it is logged with ``end = "aborted"`` and counts as a trial.
+``relocate()`` carries a running trial on from a pose that jumped (a localiser's correction),
+learning nothing from the jump.
 """
 
 from __future__ import annotations
@@ -118,6 +120,14 @@ class Trainer:
         """The world is ready for the next trial: the next observation starts it."""
         if self.phase is Phase.RESETTING:
             self.phase = Phase.WAITING
+
+    def relocate(self, obs: Obs) -> int:
+        """The robot's pose jumped without an action (a localiser relocalised it): the running
+        trial goes on from ``obs``, nothing learnt from the jump; the action to command (-1:
+        no trial is running)."""
+        if self.phase is not Phase.RUNNING:
+            return -1
+        return self.agent.relocate(self.task.reset(obs))
 
     def abort_trial(self) -> bool:
         """End the running trial without learning from the cut; True if one was running."""

@@ -34,7 +34,7 @@ A pose is ``[x, y, ...]`` in metres; a differential move reads the yaw (rad, REP
 frame for a holonomic base, forward speed and turn rate in the base's frame for a differential.
 """
 
-from .differential import DiffMove, wrap
+from .differential import DiffMove
 from .move import (
     BLOCKED,
     DIFFERENTIAL,
@@ -43,6 +43,7 @@ from .move import (
     OBSTACLE,
     OUTCOMES,
     REACHED,
+    RELOCALIZED,
     STOP,
     TIMEOUT,
     TURN_BLOCKED,
@@ -54,11 +55,36 @@ from .move import (
     ramped,
     ramped_turn,
 )
+from .poses import Localizer, PoseHistory, compose, invert, wrap
 from .running import Decision, Motion
 from .scan import Scan
 
 __all__ = [
-    "BLOCKED", "DIFFERENTIAL", "HOLONOMIC", "MOTION_SETTINGS", "OBSTACLE", "OUTCOMES", "REACHED",
-    "STOP", "TIMEOUT", "TURN_BLOCKED", "Cmd", "Decision", "DiffMove", "Fit", "Motion", "Move",
-    "MoveLimits", "Scan", "lattice_target", "ramped", "ramped_turn", "wrap",
+    "BLOCKED",
+    "DIFFERENTIAL",
+    "HOLONOMIC",
+    "MOTION_SETTINGS",
+    "OBSTACLE",
+    "OUTCOMES",
+    "REACHED",
+    "RELOCALIZED",
+    "STOP",
+    "TIMEOUT",
+    "TURN_BLOCKED",
+    "Cmd",
+    "Decision",
+    "DiffMove",
+    "Fit",
+    "Localizer",
+    "Motion",
+    "Move",
+    "MoveLimits",
+    "PoseHistory",
+    "Scan",
+    "compose",
+    "invert",
+    "lattice_target",
+    "ramped",
+    "ramped_turn",
+    "wrap",
 ]  # fmt: skip

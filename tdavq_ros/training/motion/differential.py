@@ -24,13 +24,9 @@ import math
 from typing import Any
 
 from .move import OBSTACLE, QUARTER, TURN_BLOCKED, Cmd, Fit, Move, MoveLimits
+from .poses import wrap
 
 _EPS = 1e-9
-
-
-def wrap(a: float) -> float:
-    """An angle in [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class DiffMove(Move):
@@ -59,6 +55,10 @@ class DiffMove(Move):
     def travel(self) -> float:
         return self.yaw if self.sign > 0 else self.yaw + math.pi
 
+    def cmd_along(self, v: Cmd) -> float:
+        """Forward (or, reversing, backward) speed: along the move while it drives."""
+        return 0.0 if self.turning or self.backing else self.sign * v[0]
+
     def path_heading(self) -> float:
         return math.atan2(self.ly, self.lx)
 
@@ -84,7 +84,7 @@ class DiffMove(Move):
         # facing the heading: drive from here, the stall window starting now
         self.turning = False
         self.t_drive = t
-        self._fit = Fit(2)
+        self._windows(t, None)
         if self.obstructed(scan, starting=True):  # before the first forward command
             return self._end(OBSTACLE, t)
         return self._end(self._drive(pose, t, wrench, scan), t)

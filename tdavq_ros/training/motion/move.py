@@ -15,14 +15,17 @@ from ..settings import DRIVES
 HOLONOMIC, DIFFERENTIAL = DRIVES
 REACHED, BLOCKED, TIMEOUT = "reached", "blocked", "timeout"
 TURN_BLOCKED, OBSTACLE = "turn_blocked", "obstacle"
+#: a move ended by a localiser's jump (``map_pose``): no learner step is taken for it
+RELOCALIZED = "relocalized"
 #: every outcome; its index is its code in ``~/decision``
-OUTCOMES = (REACHED, BLOCKED, TIMEOUT, TURN_BLOCKED, OBSTACLE)
+OUTCOMES = (REACHED, BLOCKED, TIMEOUT, TURN_BLOCKED, OBSTACLE, RELOCALIZED)
 #: the planner settings a move's limits are made of
 MOTION_SETTINGS = ("speed", "max_speed", "accel", "reach", "min_progress", "stall_time",
                    "step_timeout", "contact_force", "rotate_to_heading_angular_vel",
                    "max_angular_accel", "rotate_to_heading_min_angle", "allow_reversing",
                    "stop_distance", "robot_radius", "move_target",
-                   "approach_velocity_scaling_dist", "min_approach_linear_velocity")  # fmt: skip
+                   "approach_velocity_scaling_dist", "min_approach_linear_velocity",
+                   "halt_time")  # fmt: skip
 #: "stall_time: 0" and "step_timeout: 0" mean these many move times (one step at the speed;
 #: a differential turn's window: quarter turns at the turn's speed)
 AUTO_STALL_MOVES, AUTO_TIMEOUT_MOVES = 3.0, 10.0
@@ -58,6 +61,7 @@ class MoveLimits:
     back_up: bool = False
     approach: float = 0.0  # approach_velocity_scaling_dist
     approach_floor: float = 0.05  # min_approach_linear_velocity
+    halt: float = 0.0  # halt_time
 
     @classmethod
     def of(cls, s: Any, step_m: float, period: float, lattice: bool = False) -> MoveLimits:
@@ -94,6 +98,7 @@ class MoveLimits:
             back_up=lattice,
             approach=s.approach_velocity_scaling_dist,
             approach_floor=s.min_approach_linear_velocity,
+            halt=s.halt_time,
         )
 
 
@@ -176,9 +181,21 @@ class Move:
         self.yaw = float(pose[2]) if len(pose) > 2 else 0.0  # the latest heading (rad)
         self.t0 = self.t_drive = t  # t_drive: when the drive phase began (after any turn)
         self.progress = 0.0  # steps along the direction, at the last pose
-        # poses of the stall window (times relative to t0, positions to the start)
-        self._fit = Fit(2)
-        self._fit.add(0.0, 0.0, 0.0)
+        self._windows(t, 0.0)
+
+    def _windows(self, t: float, at: float | None) -> None:
+        """Start the stall and halt windows at ``t`` (a drive's start, or a relocalised pose
+        that made the positions before it meaningless); ``at``: their first sample's time
+        (relative to t0) at the start position, or None (the next pose is the first)."""
+        self.t_win = t
+        # poses of the stall window and the halt window (times relative to t0, positions to
+        # the start), the commanded speeds along the move of the last halt_time
+        self._fit, self._short = Fit(2), Fit(2)
+        if at is not None:
+            self._fit.add(at, 0.0, 0.0)
+            self._short.add(at, 0.0, 0.0)
+        self._cmds: deque[tuple[float, float]] = deque()
+        self.under_way = False  # it has gone at half the commanded speed (the halt rule)
 
     def speed(self) -> float | None:
         """The least-squares speed (m/s) over the window's poses; None with fewer than two."""
@@ -240,24 +257,73 @@ class Move:
             return OBSTACLE
         self._fit.add(rel, x, y)
         self._fit.trim(rel - lim.stall_time)
-        if t - self.t_drive >= lim.stall_time * (1.0 - _EPS):
+        if self._halted(t, rel, x, y):
+            return BLOCKED
+        if t - self.t_win >= lim.stall_time * (1.0 - _EPS):
             v = self.along()
             if v is not None and v * lim.stall_time < lim.min_progress * lim.step:
                 return BLOCKED
         return self.timed_out(t)
 
+    def rebase(self, t: float) -> None:
+        """The pose was corrected under the running move (a localiser's small jump): its
+        drive windows start anew at ``t``, the positions before the correction no longer
+        comparable with those after."""
+        if not self.turning and not self.backing:
+            self._windows(t, None)
+
+    def commanded(self, t: float, v: Cmd) -> None:
+        """The command sent at ``t`` (the halt rule compares the motion with it)."""
+        if self.lim.halt > 0.0:
+            c = self._cmds
+            c.append((t - self.t0, self.cmd_along(v)))
+            while len(c) > 1 and c[1][0] <= t - self.t0 - self.lim.halt:
+                c.popleft()
+
+    def cmd_along(self, v: Cmd) -> float:
+        """A command's speed along the move's direction (m/s)."""
+        return v[0] * self.dx + v[1] * self.dy
+
+    def _halted(self, t: float, rel: float, x: float, y: float) -> bool:
+        """The halt rule (``halt_time``): a move that got going, at half its command or more,
+        then went slower than ``min_progress`` of the smallest command of the last halt_time
+        over a whole window of it has run into something. It is seen in about halt_time
+        after the contact, where the stall window (for a move that never got going) takes
+        stall_time; a base still gathering speed (lag, latency) has not got going yet."""
+        lim = self.lim
+        if lim.halt <= 0.0 or not self._cmds:
+            return False
+        f = self._short
+        f.add(rel, x, y)
+        f.trim(rel - lim.halt)
+        v = f.slopes()
+        if v is None:
+            return False
+        along = v[0] * self.dx + v[1] * self.dy
+        now = self._cmds[-1][1]
+        if now >= lim.approach_floor and along >= 0.5 * now:
+            self.under_way = True
+        if not self.under_way or t - self.t_win < lim.halt * (1.0 - _EPS):
+            return False
+        low = min(c for _, c in self._cmds)
+        return low > 0.0 and along < lim.min_progress * low
+
     def obstructed(self, scan: Any, starting: bool = False) -> bool:
-        """A scan return in the path of travel within ``stop_distance`` (off without a scan);
-        ``starting`` (before the move's first forward command): or within ``robot_radius`` of
-        where the move would end, so a move whose end the robot cannot reach without touching
-        never starts (the ideal sim's cast of the whole move)."""
+        """A scan return in the way of the move (off without a scan or ``stop_distance``):
+        within ``robot_radius`` of its line of travel and nearer than the robot's front will be
+        at the move's end (its target plus robot_radius; a return beyond is not in the way,
+        whatever stop_distance says, so no margin cuts a lattice point off). Under way, the
+        move ends once such a return is within ``stop_distance``; ``starting`` (before its
+        first forward command), at once: a move whose end the robot cannot reach without
+        touching never starts (the ideal sim's cast of the whole move)."""
         lim = self.lim
         if scan is None or lim.stop_at <= 0.0:
             return False
         reach, heading = lim.stop_at, self.travel()
+        end = self.remaining() + lim.radius  # the robot's front at the end: beyond, nothing
         if starting:  # along the line to the end, whichever way the base faces now
-            reach, heading = max(reach, self.remaining() + lim.radius), self.path_heading()
-        return scan.ahead(heading - self.yaw, lim.radius) <= reach
+            return scan.ahead(self.path_heading() - self.yaw, lim.radius) <= end
+        return scan.ahead(heading - self.yaw, lim.radius) <= min(reach, end)
 
     def path_heading(self) -> float:
         """The heading (rad) of the move's line of travel."""

@@ -82,6 +82,7 @@ class Motion:
         if wz or self.v[2]:
             wz = ramped_turn(wz, self.v[2], dt, lim.angular_accel)
         self.v, self.t = (vx, vy, wz), t
+        self.move.commanded(t, self.v)
         return self.v
 
     def stop(self) -> Cmd:
