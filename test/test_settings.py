@@ -309,3 +309,57 @@ def test_the_task_and_learner_groups_refuse_their_dividing_zeros():
         with pytest.raises(ValueError, match=name):
             cls(**{name: bad})
         assert getattr(cls(**{name: good}), name) == good
+
+
+def test_the_planners_log_names_the_file_whose_settings_apply_or_says_parameters_did(tmp_path):
+    """``--params-file config/peg_in_hole.yaml`` alone (no task_file: the defaults are
+    open_maze.yaml's) runs the peg, and the log says its settings came from parameters over
+    open_maze.yaml, not "task peg (open_maze.yaml)"; with task_file naming the same file, the
+    file is named alone. (The planner in this process, its parameters as rclpy hands a
+    --params-file to a node: overrides.)"""
+    import rclpy
+    import yaml
+    from rclpy.context import Context
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+
+    from tdavq_ros.nodes.planner import Planner
+    from tdavq_ros.nodes.planner_params import overridden
+    from tdavq_ros.training.run_config import config_dir
+
+    peg = config_dir() / "peg_in_hole.yaml"
+    section = yaml.safe_load(peg.read_text())["tdavq_planner"]["ros__parameters"]
+
+    def flat(d, prefix=""):
+        for k, v in d.items():
+            yield from flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [(prefix + k, v)]
+
+    said: list[str] = []
+
+    class Logged(Planner):
+        def get_logger(self):  # the configure line, as the node logs it
+            log = super().get_logger()
+            return type("L", (), {"info": said.append, "warn": log.warn, "error": log.error})()
+
+    for task_file, want in (("", "parameters over"), (str(peg), None)):
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=0)
+        over = [Parameter(k, value=v) for k, v in flat(section)]
+        over += [Parameter("task_file", value=task_file), Parameter("autostart", value=False),
+                 Parameter("save_path", value=str(tmp_path / "peg.npz"))]  # fmt: skip
+        node = Logged(context=ctx, parameter_overrides=over)
+        try:
+            keys = overridden(node, node.file_keys, node.file_values)
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS, (
+                node.configure_error
+            )
+            line = next(m for m in said if m.startswith("task peg"))
+            if want:
+                assert "task.kind" in keys and want in line and "open_maze.yaml" in line, line
+            else:
+                assert keys == [] and f"task peg ({peg})" in line, line
+        finally:
+            node.finish()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+        said.clear()

@@ -187,7 +187,7 @@ class Husky:
         self.robot = pb.loadURDF("husky/husky.urdf", [C / 2, C / 2, 0.1 * s], globalScaling=s,
                                  physicsClientId=self.cid)  # fmt: skip
         self.force = 100.0 * s
-        self.mount = 0.15 * s + 0.02  # the scanner above the chassis: its rays miss the base
+        self.mount = 0.75 * s + 0.02  # the scanner above the chassis (0.13 m at 0.2): rays miss it
         self.starts = np.random.default_rng(seed)
         self.headings = np.random.default_rng([seed, 1])
         self.v = self.w = 0.0  # the wheels' ramped command

@@ -25,7 +25,13 @@ from std_srvs.srv import Trigger
 
 from tdavq_ros.nodes import inputs, ros_io
 from tdavq_ros.nodes.planner_outputs import PlannerOutputs
-from tdavq_ros.nodes.planner_params import apply_changes, check_changes, declare, read
+from tdavq_ros.nodes.planner_params import (
+    apply_changes,
+    check_changes,
+    declare,
+    overridden,
+    read,
+)
 from tdavq_ros.training.motion import DIFFERENTIAL, STOP, Cmd
 from tdavq_ros.training.online import OnlineSession
 from tdavq_ros.training.online_status import Hooks, throttled
@@ -58,7 +64,7 @@ class Planner(LifecycleNode):
         self.task_path: Path
         self.file_keys: list[str]
         # a bad task file: ValueError, exit 2
-        self.task_path, self.file_keys, self.file_cfg = declare(self)
+        self.task_path, self.file_keys, self.file_values = declare(self)
         self.session: OnlineSession | None = None
         self.configure_error = ""
         self.lockstep = False
@@ -175,7 +181,8 @@ class Planner(LifecycleNode):
         if s.map_pose:
             scan += f", the pose composed with a localiser's on map_pose (in {s.frame_id})"
         # where the task came from: the file, or parameters (a --params-file, -p) over it
-        source = cfg.path if cfg == self.file_cfg else f"parameters over {cfg.path}"
+        over = overridden(self, self.file_keys, self.file_values)
+        source = f"{len(over)} parameters over {cfg.path}" if over else cfg.path
         log.info(
             f"task {cfg.task.kind} ({source}), {a.kind} learner with {a.n_cells} cells at "
             f"trial {a.trial}, {s.drive} drive, commands at {s.control_rate} Hz of {clock}, "

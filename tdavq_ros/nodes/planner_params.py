@@ -21,24 +21,31 @@ from tdavq_ros.training.run_config import GROUPS, RunConfig, RunParams
 from tdavq_ros.training.settings import PlannerSettings
 
 
-def declare(node: Any) -> tuple[Path, list[str], RunConfig]:
+def declare(node: Any) -> tuple[Path, list[str], dict[str, Any]]:
     """Declare every parameter on ``node``; returns the task file, the task-file keys and the
-    run configuration the file alone gives (what the parameters are compared with, to say
-    where the settings came from). Raises ValueError for an unreadable task file or one with
-    an unknown key."""
+    file's own values (to say whether parameters override them). Raises ValueError for an
+    unreadable task file or one with an unknown key."""
     f, spec = schema.specs(PlannerSettings)["task_file"]
     name = node.declare_parameter(
         "task_file", f.default, ros_io.descriptor("task_file", spec.doc, "", read_only=True)
     ).value
     path = Path(name) if name else run_config.config_dir() / "open_maze.yaml"
     values = run_config.read_params(path, run_config.PLANNER_NODE)
-    from_file = RunConfig.from_params(values, path)  # an unknown or bad key: ValueError
+    RunConfig.from_params(values, path)  # an unknown or bad key in the file: ValueError
     ros_io.declare_settings(node, PlannerSettings, "", values, skip=("task_file",))
     keys: list[str] = []
     for group, classes in GROUPS.items():
         for cls in classes:
             keys += ros_io.declare_settings(node, cls, f"{group}.", values)
-    return path, keys, from_file
+    return path, keys, values
+
+
+def overridden(node: Any, keys: list[str], file_values: dict[str, Any]) -> list[str]:
+    """The task-file keys whose value came from the parameters (a --params-file, -p) and
+    differs from the task file's."""
+    over = getattr(node, "_parameter_overrides", {})
+    return [k for k in keys if k in over
+            and ros_io.setting_value(over[k].value) != file_values.get(k)]  # fmt: skip
 
 
 def read(node: Any, path: Path, keys: list[str]) -> tuple[RunConfig, PlannerSettings]:
