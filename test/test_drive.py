@@ -91,7 +91,7 @@ def test_a_move_turns_in_place_towards_the_heading_then_drives_along_it():
     assert out == REACHED
     assert robot.sideways == 0.0
     turn = [c for c in cmds if c[0] == 0.0]
-    assert turn and all(c[2] > 0 for c in turn)  # towards the left: the shorter way
+    assert turn and all(c[2] > 0 for c in turn)  # towards the left (across the seam: below)
     first_drive = len(turn)
     assert all(c[0] == pytest.approx(0.5) for c in cmds[first_drive:])
     assert cmds[:first_drive] == turn  # the turn comes first, then only the drive
@@ -479,8 +479,9 @@ def test_a_turn_slows_by_its_angular_acceleration_and_the_period():
 def test_a_slow_steady_turn_is_not_blocked_and_a_slower_one_is():
     """The turn's window: 3 quarter turns at 1.8 rad/s (2.62 s); blocked below min_progress
     (0.1) of a quarter turn over it, a rate of 0.06 rad/s: at 0.1 rad/s the base turns on, at
-    0.03 it is turn_blocked. The turned angle is unwrapped across the +-pi seam. A first pose
-    that comes only after the window gives no rate yet: not blocked."""
+    0.03 it is turn_blocked. (The seam: test_a_wedged_turn_whose_yaw_jitters_across_the_seam_
+    is_blocked_on_time.) A first pose that comes only after the window gives no rate yet: not
+    blocked."""
     lim = limits()
     for rate, want in ((0.1, None), (0.03, TURN_BLOCKED), (-0.1, None)):
         m = DiffMove(3, (-1.0, 0.0), (0.0, 0.0, 3.0), 0.0, lim)  # west: a slow turn across pi
@@ -762,3 +763,76 @@ def test_a_base_that_hits_a_wall_at_speed_is_blocked_in_about_halt_time_not_stal
     late = LateUnicycle(0.8, x=0.0, y=0.0, yaw=0.0)
     out, t, _ = drive(Motion(limits(stall_time=3.0, halt_time=0.5), COMPASS), late, 1)
     assert out == REACHED and late.x >= 0.45
+
+
+# -- the angle seam, and the turning time of a move that ends mid-turn (issue 45) ------------
+
+
+class SeamUnicycle(Unicycle):
+    """A unicycle that also keeps how far it has turned in all, unwrapped."""
+
+    def step(self, cmd, dt, n=20):
+        before = self.yaw
+        super().step(cmd, dt, n)
+        self.turned = getattr(self, "turned", 0.0) + wrap(self.yaw - before)
+
+
+def test_a_turn_whose_shorter_way_crosses_the_seam_goes_that_way():
+    """Facing -pi/2 (south), told west (pi): the shorter way is clockwise by a quarter turn,
+    across +-pi; counter-clockwise is three quarters. The base turns negative by about pi/2,
+    in the time of a quarter turn (at most 1.8 rad/s, slowing to stop: under 1.6 s)."""
+    m, robot = Motion(limits(), COMPASS), SeamUnicycle(1.0, 1.0, -math.pi / 2)
+    out, t, cmds = drive(m, robot, 3)
+    assert out == REACHED
+    turn = [c[2] for c in cmds if c[0] == 0.0]
+    assert turn and all(w < 0 for w in turn)
+    assert robot.turned == pytest.approx(-math.pi / 2, abs=0.1)
+    assert m.move.t_drive - m.move.t0 < 1.6
+    assert robot.x == pytest.approx(1.0 - 0.9 * STEP, abs=0.03)
+
+
+def test_allow_reversing_judges_the_wrapped_angle_not_the_raw_one():
+    """Facing -2.5 rad, told west (pi): the raw difference (5.64 rad) is more than a quarter
+    turn, the wrapped one (pi - 2.5 = 0.64 rad, clockwise) is not: with allow_reversing the base
+    turns 0.64 rad clockwise and drives forward, not backwards."""
+    m = Motion(limits(allow_reversing=True), COMPASS)
+    robot = SeamUnicycle(1.0, 1.0, -2.5)
+    out, t, cmds = drive(m, robot, 3)
+    assert out == REACHED and m.move.sign == 1.0
+    assert all(c[0] >= 0.0 for c in cmds) and any(c[0] > 0.0 for c in cmds)
+    assert robot.turned == pytest.approx(-(math.pi - 2.5), abs=0.1)
+
+
+def test_a_wedged_turn_whose_yaw_jitters_across_the_seam_is_blocked_on_time():
+    """Wedged facing west: its yaw reads pi - 0.005 and -pi + 0.005 by turns (noise across the
+    seam), told north. Unwrapped, it turned nothing: turn_blocked when the window (0.5 s,
+    25 poses) has passed, as a base wedged away from the seam."""
+    lim = limits(stall_time=0.5)
+    m = DiffMove(0, (0.0, 1.0), (0.0, 0.0, math.pi - 0.005), 0.0, lim)
+    yaws = [math.pi - 0.005 if k % 2 else -math.pi + 0.005 for k in range(1, 27)]
+    outs = [m.observe((0.0, 0.0, y), k * 0.02) for k, y in enumerate(yaws, 1)]
+    assert outs.index(TURN_BLOCKED) == 24
+
+
+def test_a_move_that_ends_mid_turn_reports_its_turning_time(tmp_path):
+    """A turn wedged until turn_blocked, and one that times out mid-turn: each decision's
+    turn_time is the whole move (it never drove), the motion status's turning_s their sum,
+    and a bag's summary says the share of move time spent turning."""
+    from tdavq_ros.bags.analysis import _decisions
+
+    seen = []
+    m = Motion(limits(stall_time=0.5), COMPASS, seen.append)
+    wedged = Unicycle(0.0, 0.0, 0.0, turns=False)
+    out, t, _ = drive(m, wedged, 0)
+    assert out == TURN_BLOCKED
+    m.ended(out, t, 1)
+    slow = Motion(limits(step_timeout=0.4, stall_time=5.0), COMPASS, seen.append)
+    crawl = Unicycle(0.0, 0.0, 0.0, tau=50.0)  # turns, far too slowly for the timeout
+    out2, t2, _ = drive(slow, crawl, 2)
+    assert out2 == TIMEOUT
+    slow.ended(out2, t2, 1)
+    assert [d.turn_time for d in seen] == pytest.approx([t - 1.0, t2 - 1.0])
+    assert float(m.status().values["turning_s"]) == pytest.approx(t - 1.0, abs=0.05)
+    rows = [[d.t_start, d.t_end, d.action, 3 if d.outcome == TURN_BLOCKED else 2, d.progress,
+             d.trial, d.turn_time] for d in seen]  # fmt: skip
+    assert "turning in place 100 % of the move time" in _decisions(rows, tmp_path)
