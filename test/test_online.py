@@ -1395,3 +1395,38 @@ def test_the_learner_sees_the_lattice_point_a_move_ended_near_not_the_pose(tmp_p
     from tdavq_ros.training.online import snap
 
     assert snap(on, s.anchor, 0.5) is on
+
+
+def test_a_trial_that_starts_off_the_last_ones_lattice_moves_on_its_own(tmp_path):
+    """A reset (a homing routine, a person) that puts the robot down off the first trial's
+    lattice, at (2.1, 3.3) m: the new trial's lattice is anchored there. Its first state is
+    that pose itself (not snapped to the old lattice), its moves' targets are its own lattice
+    points, and the learner's states after them are too."""
+    r = Rig(tmp_path)
+    s = r.session
+    seen = []
+    observe = s.trainer.observe
+    s.trainer.observe = lambda obs, blocked: (
+        seen.append(obs["pose"].copy()) or observe(obs, blocked)
+    )
+    s.activate()
+    while not r.trials:
+        r.step()
+    homed = np.array([2.1, 3.3])
+    r.pos = homed.copy()
+    answered = r.call
+
+    def home():
+        f = answered()
+        r.pos = homed.copy()
+        return f
+
+    r.call = home
+    n = len(seen)
+    while len(r.trials) < 2:
+        r.step()
+    first = seen[n]
+    assert first[:2] == pytest.approx(homed)  # the new trial's first state: where it was put
+    assert s.anchor[:2] == pytest.approx(homed)
+    for p in seen[n + 1 :]:  # on the new lattice: (2.1 + 0.5 i, 3.3 + 0.5 j)
+        assert np.allclose(np.remainder(p[:2] - homed + 0.25, 0.5), 0.25, atol=1e-9), p

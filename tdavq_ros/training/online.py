@@ -201,7 +201,7 @@ class OnlineSession:
             mo.ended(RELOCALIZED, now, self.agent.trial + 1)
         mo.stop()
         self.latest["pose"] = obs
-        u = self.trainer.relocate(self._observed())
+        u = self.trainer.relocate(self._observed(True))
         if u >= 0:
             anchor = self.anchor if self._lattice() else None
             if mo.start(u, obs, self.obs_t, self.scan(), anchor) == OBSTACLE:
@@ -257,11 +257,12 @@ class OnlineSession:
         self.motion.stop()
         return True
 
-    def _observed(self) -> dict[str, Any]:
-        """What the learner observes: the latest inputs; with lattice moves and
-        ``lattice_state``, the pose at the trial's lattice point nearest it (``snap``)."""
+    def _observed(self, moved: bool) -> dict[str, Any]:
+        """What the learner observes: the latest inputs; after a lattice move (``moved``) with
+        ``lattice_state``, the pose at the trial's lattice point nearest it (``snap``). A
+        trial's first pose is its lattice's anchor, never snapped (to the last trial's)."""
         obs = {k: self.latest[k] for k in self.task.needs}
-        if self.s.lattice_state and self.anchor is not None and self._lattice():
+        if moved and self.s.lattice_state and self.anchor is not None and self._lattice():
             obs["pose"] = snap(obs["pose"], self.anchor, self.step_m)
         return obs
 
@@ -332,7 +333,7 @@ class OnlineSession:
             trial = self.agent.trial + 1
             try:
                 blocked = None if outcome is None else outcome != REACHED
-                u = self.trainer.observe(self._observed(), blocked)
+                u = self.trainer.observe(self._observed(outcome is not None), blocked)
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
                 self.gate.rejected["learner"] += 1
                 self.hooks.warn(f"state refused: {e}")
