@@ -15,6 +15,7 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/launch", glob("launch/*.launch.py")),
         (f"share/{package_name}/config", glob("config/*.yaml")),
+        (f"share/{package_name}/config/maps", glob("config/maps/*")),
     ],
     python_requires=">=3.10",
     # On a ROS install these come from rosdep (package.xml); with pip, from PyPI.
@@ -26,6 +27,7 @@ setup(
         "pybullet",
         "rosbags",
         "tqdm",
+        "pillow",
     ],
     extras_require={
         "ros": [

@@ -35,7 +35,7 @@ class MazeWorld(BulletWorld):
             raise ValueError("MazeWorld needs world: open_maze or critical_maze")
         super().__init__(params, render_mode)
         p = params
-        self.width, self.height = p.size
+        self.x0, self.y0, self.width, self.height = self._extent()
         self.walls: list[Rect] = self._layout()
         self._blocked_memo: dict[tuple[float, float, float, float], bool] = {}
         self._scan_memo: dict[tuple[float, float], np.ndarray] = {}
@@ -50,13 +50,17 @@ class MazeWorld(BulletWorld):
                 f"is inside or within robot_radius = {p.robot_radius} of a wall)"
             )
         if not self._inside(self.goal):
-            raise ValueError(f"goal = {list(p.goal)} lies outside the maze size {list(p.size)}")
+            raise ValueError(
+                f"goal = {list(p.goal)} lies outside the maze size {[self.width, self.height]}"
+            )
         self.action_space = spaces.Discrete(4)
         self._n_actions = 4
         L = self.unit
         self.observation_space = spaces.Dict(
             {
-                "pose": spaces.Box(0.0, max(p.size) * L, (2,), np.float64),
+                "pose": spaces.Box(
+                    min(self.x0, self.y0) * L, max(self.bounds[2:]) * L, (2,), np.float64
+                ),
                 "ranges": spaces.Box(0.0, p.beam_range * L, (p.n_beams,), np.float64),
             }
         )
@@ -67,6 +71,15 @@ class MazeWorld(BulletWorld):
         self._ranges = np.full(p.n_beams, p.beam_range)
 
     # -- geometry ------------------------------------------------------------------------------
+    def _extent(self) -> tuple[float, float, float, float]:
+        """Where the maze lies: its lower-left corner and its width and height (units)."""
+        return 0.0, 0.0, float(self.params.size[0]), float(self.params.size[1])
+
+    @property
+    def bounds(self) -> Rect:
+        """The maze's extent (x0, y0, x1, y1) in units, inside its outer walls."""
+        return self.x0, self.y0, self.x0 + self.width, self.y0 + self.height
+
     def _layout(self) -> list[Rect]:
         p = self.params
         W, H, t = self.width, self.height, 1.0
@@ -95,7 +108,8 @@ class MazeWorld(BulletWorld):
         return walls
 
     def _inside(self, r: Rect) -> bool:
-        return r[0] >= 0.0 and r[1] >= 0.0 and r[2] <= self.width and r[3] <= self.height
+        b = self.bounds
+        return r[0] >= b[0] and r[1] >= b[1] and r[2] <= b[2] and r[3] <= b[3]
 
     def is_free(self, x: float, y: float) -> bool:
         """True when a robot centred at (x, y) units overlaps no wall (exact, rectangles): its
@@ -111,8 +125,8 @@ class MazeWorld(BulletWorld):
     def _lattice_in(self, r: Rect) -> list[tuple[float, float]]:
         """Free lattice points (cell centres, spacing = step) inside a region."""
         s = self.params.step
-        xs = [s * (i + 0.5) for i in range(math.floor(self.width / s))]
-        ys = [s * (j + 0.5) for j in range(math.floor(self.height / s))]
+        xs = [self.x0 + s * (i + 0.5) for i in range(math.floor(self.width / s))]
+        ys = [self.y0 + s * (j + 0.5) for j in range(math.floor(self.height / s))]
         return [
             (x, y)
             for x in xs

@@ -17,7 +17,9 @@ from tdavq_ros.training.run_config import read_params as read_section
 from tdavq_ros.training.settings import EXECUTORS
 
 SIM_NODE = "tdavq_sim"
-WORLDS = ("open_maze", "critical_maze", "peg_in_hole")
+WORLDS = ("open_maze", "critical_maze", "peg_in_hole", "map")
+#: what a map's unknown cells are (``map_unknown``)
+UNKNOWN_CELLS = ("wall", "free")
 MODES = ("realtime", "lockstep", "freerun")
 DYNAMICS = ("ideal", "realistic")
 BASES = ("holonomic", "differential")
@@ -158,6 +160,15 @@ class WorldParams:
     barrier_thickness: float = setting(1.0, "critical maze: barrier thickness", gt=0.0)
     opening: tuple[float, ...] = setting((), "critical maze: the opening [x0, x1]")
     robot_radius: float = setting(0.25, "maze: the robot's radius (units)", ge=0.0)
+    map: str = setting(
+        "", "world: map: a map_server map (map.yaml over a PGM or PNG; relative to the task "
+        "file) whose occupied cells are the walls; its units are its metres (unit: 1.0), "
+        "goal, start and robot_radius are in metres and step is the lattice step",
+    )  # fmt: skip
+    map_unknown: str = setting(
+        "wall", "world: map: the map's unknown cells are walls (a robot must not go where the "
+        "map does not know) or free", choices=UNKNOWN_CELLS,
+    )  # fmt: skip
     step: float = setting(1.0, "units moved per action", gt=0.0)
     n_beams: int = setting(16, "maze: range beams over 360 degrees", ge=0)
     beam_range: float = setting(10.0, "maze: beam range (units)", gt=0.0)
@@ -186,6 +197,11 @@ class WorldParams:
         for name in ("size", "workspace", "peg_size"):
             if len(getattr(self, name)) != 2:
                 raise ValueError(f"{name} must be 2 positive numbers, got {getattr(self, name)}")
+        if self.world == "map" and (not self.map or self.unit != 1.0):
+            raise ValueError(
+                "world: map needs map: <a map_server yaml file> and unit: 1.0 (a map's units "
+                f"are its metres), got map {self.map!r}, unit {self.unit}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Every field by name (what ``from_dict`` takes back)."""
@@ -195,13 +211,20 @@ class WorldParams:
     def from_dict(cls, d: dict[str, Any]) -> WorldParams:
         return build(cls, d, "world parameter")
 
+    def resolved(self, task_file: str | Path) -> WorldParams:
+        """A map path relative to the task file made absolute (its folder's)."""
+        if not self.map or Path(self.map).is_absolute():
+            return self
+        return dataclasses.replace(self, map=str(Path(task_file).resolve().parent / self.map))
+
     @classmethod
     def from_file(cls, path: str | Path) -> WorldParams:
         """The world keys of a task file's ``tdavq_sim`` section (its node settings skipped)."""
         try:
             values = read_section(path, SIM_NODE)
             node_keys = set(specs(SimSettings))
-            return cls.from_dict({k: v for k, v in values.items() if k not in node_keys})
+            p = cls.from_dict({k: v for k, v in values.items() if k not in node_keys})
+            return p.resolved(path)
         except ValueError as e:
             if str(path) in str(e):
                 raise

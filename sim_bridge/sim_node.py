@@ -192,7 +192,7 @@ class Sim(Node):
         s = SimSettings.from_dict({"task_file": name, **{k: get(k).value for k in own}})
         w = {k: ros_io.setting_value(get(k).value) for k in world}
         w["max_steps"] = 2**31 - 1  # trials are the planner's business
-        return s, WorldParams.from_dict(w)
+        return s, WorldParams.from_dict(w).resolved(path)
 
     # -- time ----------------------------------------------------------------------------------
     def _now(self) -> float:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import BulletWorld, with_overrides
+from .map_world import MapWorld
 from .maze import COMPASS, COMPASS_NAMES, MazeWorld
 from .params import WorldParams
 from .peg import PEG_CROWN, PegInHoleWorld
@@ -25,6 +26,7 @@ __all__ = [
     "COMPASS_NAMES",
     "PEG_CROWN",
     "BulletWorld",
+    "MapWorld",
     "MazeWorld",
     "PegInHoleWorld",
     "from_param_file",
@@ -36,6 +38,8 @@ def make_world(params: WorldParams, render_mode: str | None = None) -> BulletWor
     """The world a parameter set describes."""
     if params.world == "peg_in_hole":
         return PegInHoleWorld(params, render_mode)
+    if params.world == "map":
+        return MapWorld(params, render_mode)
     return MazeWorld(params, render_mode)
 
 

@@ -16,65 +16,10 @@ from tdavq_ros.training.settings import PlannerSettings
 
 
 def _train(args: argparse.Namespace) -> int:
-    from tdavq_ros import plots
-    from tdavq_ros.core import load
-    from tdavq_ros.experiments.runs import plot_partition, summarize
-    from tdavq_ros.training import run_config
-    from tdavq_ros.training.runner import train
-    from tdavq_ros.training.trial_log import read_metrics
+    from tdavq_ros.experiments.runs import train_command
 
-    cfg = run_config.load(args.config)
-    name = cfg.path.stem if cfg.path else "run"
-    default_out = Path(args.resume).parent if args.resume else f"runs/{name}-s{args.seed}"
-    out = Path(args.out or default_out)
-    total = args.trials if args.trials is not None else cfg.trials
-    trials, agent = total, None
-    if args.resume:
-        agent = load(args.resume, expect=cfg.learner)
-        trials = max(total - agent.trial, 0)
-        print(f"resuming {args.resume} at trial {agent.trial}: {trials} more to reach {total}")
-    t0 = time.perf_counter()
-    world = cfg.make_world()
-    try:
-        agent, res = train(
-            cfg,
-            seed=args.seed,
-            out=out,
-            trials=trials,
-            agent=agent,
-            world=world,
-            progress=True,
-            save_every=args.save_every,
-            label=name,
-            resume=args.resume,
-            background_save=True,
-        )
-        s = summarize(cfg, res, agent, time.perf_counter() - t0)
-        m = read_metrics(out / "metrics.csv")
-        plots.curves(
-            {name: [m["steps"]]},
-            out / "learning.png",
-            f"{name}: steps per trial",
-            "steps (50-trial mean)",
-            window=50,
-            logy=True,
-        )
-        plots.curves(
-            {name: [m["success"]]},
-            out / "success.png",
-            f"{name}: success rate",
-            "success over 100 trials",
-            window=100,
-        )
-        plots.curves({name: [m["cells"]]}, out / "cells.png", f"{name}: cells", "cells")
-        if hasattr(agent, "codewords"):  # tile coding has no cells to draw
-            plot_partition(cfg, agent, world, out / "partition.png", name)
-    finally:
-        world.close()
-    print(
-        f"{name}: {s['trials']} trials in {s['wall_s']:.0f}s, success over the last 100 "
-        f"{s['success_last100']:.0%}, {agent.n_cells} cells; files in {out}/"
-    )
+    print(train_command(args.config, args.trials, args.seed, args.out, args.resume,
+                        args.save_every))  # fmt: skip
     return 0
 
 
@@ -84,6 +29,33 @@ def _analyze(args: argparse.Namespace) -> int:
     out = analyze(args.bag, args.out, args.pose_topic, args.cmd_topic)
     print((out / "summary.md").read_text())
     print(f"figures and summary in {out}/")
+    return 0
+
+
+def _map(args: argparse.Namespace) -> int:
+    from tdavq_ros.training.maps import load_map, preview, save_map
+
+    if args.action == "save":
+        if args.bag:
+            from tdavq_ros.bags.maps import map_from_bag
+
+            m = map_from_bag(args.bag, args.topic)
+        else:
+            from tdavq_ros.nodes.map_topic import map_from_topic
+
+            m = map_from_topic(args.topic or "/map", args.timeout)
+        out = save_map(m, args.path)
+        print(f"{m.source}: {m.shape[1]} x {m.shape[0]} cells of {m.resolution:g} m -> {out}")
+        return 0
+    m = load_map(args.path)
+    (x0, y0, x1, y1), (rows, cols) = m.bounds, m.shape
+    png = Path(args.png or Path(args.path).with_suffix(".preview.png"))
+    n = preview(m, png, args.step, args.radius)
+    walls = int(m.walls().sum())
+    print(f"{args.path}: {cols} x {rows} cells of {m.resolution:g} m, [{x0:g}, {y0:g}, {x1:g}, "
+          f"{y1:g}] m; {walls} wall cells (unknown included) in {len(m.boxes())} boxes; "
+          f"{n} lattice points of {args.step:g} m where a robot of radius {args.radius:g} m "
+          f"fits; picture {png}")  # fmt: skip
     return 0
 
 
@@ -353,6 +325,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the commands' topic: Twist or TwistStamped (default: the one the "
                    "planner published, else cmd_vel)")  # fmt: skip
     a.set_defaults(run=_analyze)
+
+    mp = sub.add_parser("map", help="save a live or recorded map; look at a map file")
+    mp.add_argument("action", choices=("save", "show"),
+                    help="save: a nav_msgs/OccupancyGrid (live, or --bag) as map_server files; "
+                    "show: a map file's size, walls and lattice, and a picture")  # fmt: skip
+    mp.add_argument("path", help="save: the files' stem (PATH.yaml, PATH.pgm); show: a map.yaml")
+    mp.add_argument("--topic", default=None, help="the OccupancyGrid topic (default: /map)")
+    mp.add_argument("--bag", default=None, help="save: read the map from this bag, not live")
+    mp.add_argument("--timeout", type=float, default=10.0, help="save, live: s to wait")
+    mp.add_argument("--step", type=float, default=0.5, help="show: the lattice step (m)")
+    mp.add_argument("--radius", type=float, default=0.125, help="show: the robot's radius (m)")
+    mp.add_argument("--png", default=None, help="show: the picture (default: PATH.preview.png)")
+    mp.set_defaults(run=_map)
 
     d = sub.add_parser("demo", help="the main job: sim + planner as ROS processes")
     d.add_argument("--task", default="open_maze", help="task name (default: open_maze)")

@@ -189,3 +189,20 @@ def test_bad_option_values_are_named(bad, match):
 def test_tiles_refuse_persistence_none():
     with pytest.raises(ValueError, match="persistence"):
         TileSarsa(LearnerConfig(persistence="none"), np.zeros(2), np.ones(2), np.ones(2))
+
+
+def test_a_frozen_learner_learns_nothing_and_adds_no_cell():
+    """Evaluation: a bump 0.5 units from the codeword (within delta 1: the self-TD of the
+    penalty) moves Q in a learning TD-AVQ, and one 2 units off (accReward -0.5 beyond chi 0.4,
+    beyond delta) appends a codeword; frozen, neither happens."""
+    from tdavq_ros.core import TDAVQ, LearnerConfig
+
+    cfg = LearnerConfig(chi=0.4, delta=1.0, epsilon_start=0.0, epsilon_end=0.0, q_init=0.0)
+    for frozen in (False, True):
+        a = TDAVQ(cfg, seed=0)
+        a.frozen = frozen
+        a.start_trial([0.0, 0.0])
+        a.step(-0.5, [0.5, 0.0], bumped=True)
+        assert np.array_equal(a.q, np.zeros((1, 4))) == frozen
+        a.step(-0.5, [2.0, 0.0], bumped=True)
+        assert a.n_cells == (1 if frozen else 2)

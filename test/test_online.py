@@ -1430,3 +1430,85 @@ def test_a_trial_that_starts_off_the_last_ones_lattice_moves_on_its_own(tmp_path
     assert s.anchor[:2] == pytest.approx(homed)
     for p in seen[n + 1 :]:  # on the new lattice: (2.1 + 0.5 i, 3.3 + 0.5 j)
         assert np.allclose(np.remainder(p[:2] - homed + 0.25, 0.5), 0.25, atol=1e-9), p
+
+
+# -- a policy trained elsewhere, deployed: its budget, its exploration, evaluation ------------
+
+
+def _trained(tmp_path, trials: int = 6):
+    """A checkpoint trained for ``trials`` trials on the rig's box task."""
+    (tmp_path / "train").mkdir()
+    r = Rig(tmp_path / "train", save_every=1)
+    r.session.activate()
+    while len(r.trials) < trials:
+        r.step()
+    r.session.finish()
+    return tmp_path / "train" / "run.npz"
+
+
+def test_a_checkpoint_goes_on_learning_for_a_budget_counted_from_its_trial(tmp_path):
+    """A policy trained for 6 trials, deployed with checkpoint and max_trials 4: trials 7 to
+    10, then done, said in the log and in /diagnostics at WARN. Started with its whole budget
+    spent (max_trials 0 is run.trials, 1000, counted from trial 6, so not spent), it learns on."""
+    ck = _trained(tmp_path)
+    (tmp_path / "deploy").mkdir()
+    r = Rig(tmp_path / "deploy", checkpoint=str(ck), max_trials=4)
+    s = r.session
+    assert s.agent.trial == 6 and s.trainer.budget == 10 and s.trainer.start_trial == 6
+    s.activate()
+    for _ in range(400):
+        r.step()
+    assert [t.trial for t in r.trials] == [7, 8, 9, 10] and s.trainer.phase is Phase.DONE
+    st = next(x for x in s.statuses() if x.name == "learner")
+    assert st.level == WARN and "budget (4 trials) is spent" in st.message
+    assert any("done after 10 trials" in m for m in r.logs)
+    # a run whose budget is done when it starts says so at activation, never silent
+    (tmp_path / "again").mkdir()
+    r2 = Rig(tmp_path / "again", checkpoint=str(tmp_path / "deploy" / "run.npz"), max_trials=4)
+    r2.session.trainer.set_budget(r2.session.trainer.start_trial)  # a spent budget
+    r2.session.activate()
+    assert any("nothing to do" in m and "robot stands" in m for m in r2.logs)
+    (tmp_path / "on").mkdir()
+    r3 = Rig(tmp_path / "on", checkpoint=str(ck))  # max_trials 0: run.trials (1000) more
+    assert r3.session.trainer.budget == 6 + 1000
+
+
+def test_a_resumed_deployment_keeps_its_budget_from_where_it_began(tmp_path):
+    """Deployed from trial 6 for 4 trials, killed after 2 (resume): it goes on to trial 10."""
+    ck = _trained(tmp_path)
+    (tmp_path / "deploy").mkdir()
+    r = Rig(tmp_path / "deploy", checkpoint=str(ck), max_trials=4, save_every=1)
+    r.session.activate()
+    while len(r.trials) < 2:
+        r.step()
+    r.session.finish()
+    back = Rig(tmp_path / "deploy", checkpoint=str(ck), max_trials=4, resume=True)
+    assert back.session.agent.trial == 8 and back.session.trainer.start_trial == 6
+    assert back.session.trainer.budget == 10
+
+
+def test_epsilon_for_fine_tuning_and_evaluation_that_learns_nothing(tmp_path):
+    """epsilon 0.3: constant whatever the learner's schedule; evaluate: epsilon 0, greedy, and
+    after 5 trials the codebook and Q are what the checkpoint held (no TD update, no new
+    cell, no merge), the trials logged."""
+    ck = _trained(tmp_path)
+    (tmp_path / "tune").mkdir()
+    tune = Rig(tmp_path / "tune", checkpoint=str(ck), epsilon=0.3)
+    a = tune.session.agent
+    assert a.epsilon == 0.3 and a.config.epsilon(10**6) == 0.3 and not a.frozen
+    tune.session.apply("learner.alpha", 0.1)  # another learner change keeps this run's epsilon
+    assert a.epsilon == 0.3
+    (tmp_path / "eval").mkdir()
+    ev = Rig(tmp_path / "eval", checkpoint=str(ck), evaluate=True, max_trials=5)
+    a = ev.session.agent
+    a._q[: a.n_cells] = np.random.default_rng(0).normal(0.0, 1.0, a.q.shape)  # TD errors != 0
+    cw, q = a.codewords.copy(), a.q.copy()
+    assert a.frozen and a.epsilon == 0.0 and ev.session.trainer.merge_every == 0
+    ev.session.activate()
+    ev.into_trial()
+    assert "evaluating (nothing learnt)" in next(
+        x for x in ev.session.statuses() if x.name == "learner").message  # fmt: skip
+    for _ in range(400):
+        ev.step()
+    assert len(ev.trials) == 5
+    assert np.array_equal(a.codewords, cw) and np.array_equal(a.q, q)

@@ -190,23 +190,33 @@ def test_a_fault_is_an_error_for_hold_seconds_then_counted_only():
     assert (s.level, s.message, s.values["callback_errors"]) == (OK, "none recently", 1)
 
 
-def _trainer(results: list[bool], phase: Phase = Phase.RUNNING) -> SimpleNamespace:
-    agent = SimpleNamespace(trial=len(results), n_cells=7, epsilon=0.12345)
+def _trainer(results: list[bool], phase: Phase = Phase.RUNNING, budget: int | None = 200,
+             start: int = 0, frozen: bool = False) -> SimpleNamespace:  # fmt: skip
+    agent = SimpleNamespace(trial=start + len(results), n_cells=7, epsilon=0.12345, frozen=frozen)
     rs = [SimpleNamespace(success=x) for x in results]
-    return SimpleNamespace(agent=agent, results=rs, phase=phase)
+    return SimpleNamespace(agent=agent, results=rs, phase=phase, budget=budget, start_trial=start)
 
 
 def test_the_learner_status_counts_success_over_the_last_100_trials_only():
     """150 trials: the first 50 succeed, then 30 of the last 100 (the first 30 of them): 0.300
-    (the last 101 would give 31/101, the last 50 none)."""
+    (the last 101 would give 31/101, the last 50 none). It says what the planner is doing:
+    learning, evaluating, or done (WARN: the robot stands), with the run's own budget."""
     tr = _trainer([True] * 50 + [True] * 30 + [False] * 70)
     s = learner_status(tr)
-    assert (s.name, s.level, s.message) == ("learner", OK, "trial 150, 7 cells")
+    assert (s.name, s.level, s.message) == (
+        "learner", OK, "learning: trial 150, 7 cells, budget 200 trials")  # fmt: skip
     assert s.values == {"trial": 150, "cells": 7, "epsilon": "0.123", "state": "running",
-                        "success_last100": "0.300", "done": False}  # fmt: skip
-    s = learner_status(_trainer([], Phase.DONE))
+                        "success_last100": "0.300", "done": False, "run_started_at": 0,
+                        "budget": 200, "frozen": False}  # fmt: skip
+    s = learner_status(_trainer([], Phase.DONE, budget=10030, start=10000))
     assert (s.values["success_last100"], s.values["state"], s.values["done"]) == (
         "0.000", "done", True)  # fmt: skip
+    assert s.level == WARN and s.message == (
+        "done at trial 10000: the run's budget (30 trials) is spent, the robot stands"
+    )
+    s = learner_status(_trainer([True], budget=None, start=500, frozen=True))
+    assert s.message == "evaluating (nothing learnt): trial 501, 7 cells, budget no limit"
+    assert (s.values["run_started_at"], s.values["budget"], s.values["frozen"]) == (500, "", True)
 
 
 def test_the_checkpoint_status_names_the_failed_write_first():

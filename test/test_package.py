@@ -71,9 +71,12 @@ def test_colcon_build_installs_executables_index_and_share(tmp_path):
         p.name for p in (ROOT / "launch").glob("*.launch.py")
     )
     assert sorted(p.name for p in (share / "config").iterdir()) == sorted(
-        p.name for p in (ROOT / "config").glob("*.yaml")
+        [p.name for p in (ROOT / "config").glob("*.yaml")] + ["maps"]
     )
-    assert any((share / "config").iterdir())
+    # the maps a task file names, installed beside it (a map's image beside its yaml)
+    assert sorted(p.name for p in (share / "config" / "maps").iterdir()) == sorted(
+        p.name for p in (ROOT / "config" / "maps").iterdir()
+    )
 
 
 def test_console_scripts_on_path_and_tdavq_subcommands_have_help():

@@ -26,6 +26,7 @@ CLASSES = [PlannerSettings, SimSettings, WorldParams, RecorderSettings] + [
 #: Same-named parameters that are another concept, not a second declaration of the setting.
 OTHER_CONCEPT = {
     "resume": "experiments' --resume keeps finished runs; not the planner's resume",
+    "mode": "a map_server file's mode (trinary, scale, raw; maps.py); not the sim's clock mode",
 }
 
 

@@ -517,7 +517,7 @@ def test_a_task_file_is_found_by_path_or_built_in_name_and_a_missing_one_is_name
     with pytest.raises(FileNotFoundError) as e:
         run_config.resolve("no_such_task")
     assert str(e.value) == ("no task file or built-in task 'no_such_task' (built-in: "
-                            "critical_maze, open_maze, peg_in_hole)")  # fmt: skip
+                            "critical_maze, office, open_maze, peg_in_hole)")  # fmt: skip
 
 
 def test_the_tile_coders_settings_come_from_the_files_tiles_group():

@@ -92,6 +92,9 @@ class TDLearner:
         self.ez_until = 0
         self._ez = config.exploration == "ez"
         self._hold = config.persistence == "cell"
+        #: evaluation (beyond Fig. 3): nothing is learnt, no TD update changes Q and no cell is
+        #: added; the rest of a step (cells, actions, counters) as ever
+        self.frozen = False
         # counters
         self.trial = 0  # trials completed
         self.total_steps = 0
@@ -377,7 +380,7 @@ class TDLearner:
             s = self._enter(c)
         self._wz[s, u] += 1.0 / self._zs
         n = len(self._wrows)
-        k = self.config.alpha * tau * self._zs
+        k = 0.0 if self.frozen else self.config.alpha * tau * self._zs
         if k != 0.0:
             t = self._wt[:n]
             np.multiply(self._wz[:n], k, out=t)

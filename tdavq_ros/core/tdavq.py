@@ -64,6 +64,8 @@ class TDAVQ(TDLearner):
         return self.codebook.codewords / self._inv_scale
 
     def _try_append(self, xs: list[float]) -> int:
+        if self.frozen:  # evaluation: the partition stays as it is
+            return -1
         cfg = self.config
         if cfg.chi_signal == "accumulated":
             acc = self.acc_reward

@@ -93,6 +93,7 @@ class TileSarsa:
             np.asarray(low) * inv, np.asarray(high) * inv, np.asarray(tile) * inv, n_tilings
         )
         self.traces = traces
+        self.frozen = False  # evaluation: nothing learnt (TDLearner.frozen)
         n, a = self.coder.n_features, config.n_actions
         self.w = np.full((n, a), config.q_init / n_tilings)
         self.z = np.zeros((n, a))
@@ -193,15 +194,16 @@ class TileSarsa:
         act = self._act
         self.total_steps += 1
         self.trial_steps += 1
+        alpha = 0.0 if self.frozen else self.alpha
         if terminal:
-            w[act] += (self.alpha * (g - q_sa) * self._zs) * z[act]
+            w[act] += (alpha * (g - q_sa) * self._zs) * z[act]
             self.in_trial = False
             return -1
         f2 = self._features(x_next)
         self._touched[f2] = True
         u2 = self._policy(f2)
         delta = g + cfg.gamma * w[f2, u2].sum() - q_sa
-        w[act] += (self.alpha * delta * self._zs) * z[act]
+        w[act] += (alpha * delta * self._zs) * z[act]
         self._zs *= cfg.gamma * cfg.lam
         if self._zs < 1e-100:  # renormalise the stored traces
             z[act] *= self._zs

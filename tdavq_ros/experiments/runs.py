@@ -127,3 +127,66 @@ def plot_partition(
         ok, _, p = greedy_rollout(world, task, agent, cfg.max_steps, options=opts)
         paths.append(p)
     plots.partition(agent, world, path, title, task.directions, cfg.task.unit, paths, marks=marks)
+
+
+def train_command(
+    config: str, trials: int | None, seed: int, out: str | None, resume: str | None,
+    save_every: int,
+) -> str:  # fmt: skip
+    """``tdavq train``: one headless run with progress, its trial log, checkpoint and figures;
+    the line that says how it went."""
+    from tdavq_ros.core import load
+    from tdavq_ros.training.trial_log import read_metrics
+
+    cfg = run_config.load(config)
+    name = cfg.path.stem if cfg.path else "run"
+    default_out = Path(resume).parent if resume else f"runs/{name}-s{seed}"
+    dest = Path(out or default_out)
+    total = trials if trials is not None else cfg.trials
+    trials, agent = total, None
+    if resume:
+        agent = load(resume, expect=cfg.learner)
+        trials = max(total - agent.trial, 0)
+        print(f"resuming {resume} at trial {agent.trial}: {trials} more to reach {total}")
+    t0 = time.perf_counter()
+    world = cfg.make_world()
+    try:
+        agent, res = train(
+            cfg,
+            seed=seed,
+            out=dest,
+            trials=trials,
+            agent=agent,
+            world=world,
+            progress=True,
+            save_every=save_every,
+            label=name,
+            resume=resume,
+            background_save=True,
+        )
+        s = summarize(cfg, res, agent, time.perf_counter() - t0)
+        m = read_metrics(dest / "metrics.csv")
+        plots.curves(
+            {name: [m["steps"]]},
+            dest / "learning.png",
+            f"{name}: steps per trial",
+            "steps (50-trial mean)",
+            window=50,
+            logy=True,
+        )
+        plots.curves(
+            {name: [m["success"]]},
+            dest / "success.png",
+            f"{name}: success rate",
+            "success over 100 trials",
+            window=100,
+        )
+        plots.curves({name: [m["cells"]]}, dest / "cells.png", f"{name}: cells", "cells")
+        if hasattr(agent, "codewords"):  # tile coding has no cells to draw
+            plot_partition(cfg, agent, world, dest / "partition.png", name)
+    finally:
+        world.close()
+    return (
+        f"{name}: {s['trials']} trials in {s['wall_s']:.0f}s, success over the last 100 "
+        f"{s['success_last100']:.0%}, {agent.n_cells} cells; files in {dest}/"
+    )

@@ -23,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from .motion import OBSTACLE, RELOCALIZED
 from .motion.poses import Localizer
 from .online_status import OK, WARN, Status
+from .trainer import Phase
 
 
 class Localization:
@@ -87,3 +89,47 @@ class Localization:
             "map_odom": f"{tx:.3f},{ty:.3f},{tyaw:.3f}",
             "std_m": f"{self.std:.3f}",
         })  # fmt: skip
+
+
+def localized(ses: Any, name: str, value: Any, stamp: float, now: float) -> Any:
+    """The online session's ``map_pose`` inputs: a fix (None: nothing more to do with it) or
+    an odometry pose (the map pose made of it, or None: no fix yet, or outside the
+    workspace)."""
+    loc = ses.loc
+    if name == "map_pose":
+        if loc.fix(value, stamp):
+            _relocalized(ses, now)
+        elif ses.motion.move is not None:  # a correction: the windows start anew
+            ses.motion.move.rebase(now)
+        ses.heard[name] = ses.wall()
+        return None
+    ses.heard["pose"] = ses.wall()  # the odometry speaks; the fix is judged apart
+    pose = loc.odometry(value, stamp)
+    if pose is None:
+        return None
+    why = ses.task.reject("pose", pose[:2])
+    if why is not None:
+        ses.gate.rejected[why] += 1
+        return None
+    return pose
+
+
+def _relocalized(ses: Any, now: float) -> None:
+    """A relocalisation jump: the running move ends where the robot now is, nothing is
+    learnt from it, and the trial goes on from the new pose."""
+    ses.hooks.warn(
+        f"relocalised by {ses.loc.loc.last_jump:.2f} m: the running move ends, nothing "
+        "learnt from the jump"
+    )
+    mo, obs = ses.motion, ses.loc.pose()
+    if ses.trainer.phase is not Phase.RUNNING or obs is None or not ses.active:
+        return
+    if mo.move is not None:
+        mo.ended(RELOCALIZED, now, ses.agent.trial + 1)
+    mo.stop()
+    ses.latest["pose"] = obs
+    u = ses.trainer.relocate(ses._observed())
+    if u >= 0:
+        anchor = ses.anchor if ses._lattice() else None
+        if mo.start(u, obs, ses.obs_t, ses.scan(), anchor) == OBSTACLE:
+            mo.held = OBSTACLE  # the learner takes it at the next tick

@@ -226,7 +226,9 @@ def from_grid(data: Any, width: int, height: int, resolution: float,
 
 def save_map(m: OccupancyMap, stem: str | Path) -> Path:
     """``stem.pgm`` and ``stem.yaml`` as map_saver writes them (trinary: free 254, occupied 0,
-    unknown 205; thresholds 0.65 and 0.25); the YAML file's path."""
+    unknown 205), with the thresholds of Nav2's sample maps (occupied 0.65, free 0.196: the
+    205 of an unknown cell reads back as unknown, where Nav2's map_saver default of 0.25 would
+    read it as free); the YAML file's path."""
     from PIL import Image
 
     stem = Path(stem)
@@ -241,8 +243,46 @@ def save_map(m: OccupancyMap, stem: str | Path) -> Path:
         "origin": [float(m.origin[0]), float(m.origin[1]), 0.0],
         "negate": 0,
         "occupied_thresh": 0.65,
-        "free_thresh": 0.25,
+        "free_thresh": 0.196,
     }
     out = stem.with_suffix(".yaml")
     out.write_text(yaml.safe_dump(meta, sort_keys=False, default_flow_style=None))
     return out
+
+
+def preview(
+    m: OccupancyMap, path: str | Path, lattice: float = 0.0, radius: float = 0.0,
+    regions: dict[str, Rect] | None = None, unknown_is_wall: bool = True,
+) -> int:  # fmt: skip
+    """A PNG of the map (walls black, unknown grey, free white; north up), with ``regions``
+    (name -> rectangle in m: "goal" green, "start" blue) and, given the ``lattice`` step, its
+    points (anchored half a step in from the origin) where a robot of ``radius`` fits as red
+    dots. Returns how many such points there are."""
+    from PIL import Image
+
+    rgb = np.full((*m.data.shape, 3), 255, dtype=np.uint8)
+    rgb[m.data == UNKNOWN] = (160, 160, 160)
+    rgb[m.data == OCCUPIED] = (20, 20, 30)
+    colours = {"goal": (120, 200, 120), "start": (150, 185, 240)}
+    for name, (x0, y0, x1, y1) in (regions or {}).items():
+        r0, c0 = m.cell(x0, y0)
+        r1, c1 = m.cell(x1, y1)
+        sub = rgb[max(r0, 0) : max(r1, 0), max(c0, 0) : max(c1, 0)]
+        free = (sub == 255).all(axis=-1)
+        sub[free] = colours.get(name, (230, 200, 120))
+    free_points = 0
+    if lattice > 0.0:
+        clear = m.clearance(radius, unknown_is_wall)
+        x0, y0, x1, y1 = m.bounds
+        for x in np.arange(x0 + lattice / 2, x1, lattice):
+            for y in np.arange(y0 + lattice / 2, y1, lattice):
+                r, c = m.cell(x, y)
+                if 0 <= r < clear.shape[0] and 0 <= c < clear.shape[1] and clear[r, c]:
+                    free_points += 1
+                    rgb[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (210, 40, 40)
+    scale = max(1, round(800 / max(m.data.shape)))
+    img = Image.fromarray(rgb[::-1]).resize(
+        (m.data.shape[1] * scale, m.data.shape[0] * scale), Image.NEAREST
+    )
+    img.save(path)
+    return free_points

@@ -16,19 +16,20 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from . import online_settings
 from .input_gate import InputGate
-from .localization import Localization
+from .localization import Localization, localized
 from .motion import (
     DIFFERENTIAL,
-    MOTION_SETTINGS,
     OBSTACLE,
     REACHED,
-    RELOCALIZED,
     STOP,
     Cmd,
     Motion,
     MoveLimits,
     PoseHistory,
+    on_lattice,
+    snap,
 )
 from .online_status import (
     Faults,
@@ -38,8 +39,8 @@ from .online_status import (
     checkpoint_status,
     learner_status,
 )
-from .run_config import RunConfig, RunParams
-from .settings import PlannerSettings, trial_budget
+from .run_config import RunConfig
+from .settings import PlannerSettings
 from .start import open_trainer
 from .trainer import Phase
 from .trial_cycle import TrialCycle
@@ -134,7 +135,7 @@ class OnlineSession:
         if not self.gate.check(name, frame, value, stamp, now):
             return None
         if self.loc is not None and name != "range":
-            value = self._localized(name, value, stamp, now)
+            value = localized(self, name, value, stamp, now)
             if value is None:
                 return None
         elif name == "pose":
@@ -165,47 +166,6 @@ class OnlineSession:
             self.pending = stamp
             return None
         return v
-
-    def _localized(self, name: str, value: Any, stamp: float, now: float) -> Any:
-        """``map_pose``: a fix (None: nothing more to do with it) or an odometry pose (the map
-        pose made of it, or None: no fix yet, or outside the workspace)."""
-        loc = self.loc
-        if name == "map_pose":
-            if loc.fix(value, stamp):
-                self._relocalized(now)
-            elif self.motion.move is not None:  # a correction: the windows start anew
-                self.motion.move.rebase(now)
-            self.heard[name] = self.wall()
-            return None
-        self.heard["pose"] = self.wall()  # the odometry speaks; the fix is judged apart
-        pose = loc.odometry(value, stamp)
-        if pose is None:
-            return None
-        why = self.task.reject("pose", pose[:2])
-        if why is not None:
-            self.gate.rejected[why] += 1
-            return None
-        return pose
-
-    def _relocalized(self, now: float) -> None:
-        """A relocalisation jump: the running move ends where the robot now is, nothing is
-        learnt from it, and the trial goes on from the new pose."""
-        self.hooks.warn(
-            f"relocalised by {self.loc.loc.last_jump:.2f} m: the running move ends, nothing "
-            "learnt from the jump"
-        )
-        mo, obs = self.motion, self.loc.pose()
-        if self.trainer.phase is not Phase.RUNNING or obs is None or not self.active:
-            return
-        if mo.move is not None:
-            mo.ended(RELOCALIZED, now, self.agent.trial + 1)
-        mo.stop()
-        self.latest["pose"] = obs
-        u = self.trainer.relocate(self._observed(True))
-        if u >= 0:
-            anchor = self.anchor if self._lattice() else None
-            if mo.start(u, obs, self.obs_t, self.scan(), anchor) == OBSTACLE:
-                mo.held = OBSTACLE  # the learner takes it at the next tick
 
     def reset_answered(self, fut: Any) -> tuple[Cmd, float] | None:
         """The reset service answered; in lock-step, the (velocity, stamp) answering the
@@ -257,12 +217,17 @@ class OnlineSession:
         self.motion.stop()
         return True
 
-    def _observed(self, moved: bool) -> dict[str, Any]:
-        """What the learner observes: the latest inputs; after a lattice move (``moved``) with
-        ``lattice_state``, the pose at the trial's lattice point nearest it (``snap``). A
-        trial's first pose is its lattice's anchor, never snapped (to the last trial's)."""
+    def _anchor_for(self, start: Any) -> Any:
+        """The lattice a trial's moves end on (``motion/lattice.py``): the last one's while the
+        trial starts near one of its points, else one anchored at the start."""
+        a = self.anchor
+        return a if a is not None and on_lattice(start, a, self.step_m) else start
+
+    def _observed(self) -> dict[str, Any]:
+        """What the learner observes: the latest inputs; with lattice moves and
+        ``lattice_state``, the pose at the lattice point nearest it (``snap``)."""
         obs = {k: self.latest[k] for k in self.task.needs}
-        if moved and self.s.lattice_state and self.anchor is not None and self._lattice():
+        if self.s.lattice_state and self.anchor is not None and self._lattice():
             obs["pose"] = snap(obs["pose"], self.anchor, self.step_m)
         return obs
 
@@ -329,11 +294,13 @@ class OnlineSession:
         observation and gives the next action, whose move starts here. A move whose path a
         scan shows blocked ends at once (an obstacle) and the learner decides again on the same
         observation (within the trial's step limit)."""
+        if outcome is None and self._lattice():  # a trial starts: the lattice of its moves
+            self.anchor = self._anchor_for(self.latest["pose"])
         while True:
             trial = self.agent.trial + 1
             try:
                 blocked = None if outcome is None else outcome != REACHED
-                u = self.trainer.observe(self._observed(outcome is not None), blocked)
+                u = self.trainer.observe(self._observed(), blocked)
             except ValueError as e:  # the learner refused the state: a rejection, not a fault
                 self.gate.rejected["learner"] += 1
                 self.hooks.warn(f"state refused: {e}")
@@ -345,8 +312,6 @@ class OnlineSession:
             pose = self.latest["pose"]
             if outcome is not None:
                 self.motion.ended(outcome, now, trial)
-            elif self._lattice():
-                self.anchor = pose  # a trial starts: the lattice of its moves
             if u < 0:
                 return self.motion.stop()
             anchor = self.anchor if self._lattice() else None
@@ -389,58 +354,14 @@ class OnlineSession:
         what = self.faults.record(where, e, self.wall())
         self.hooks.error(f"callback failed ({self.faults.count} so far), robot stopped: {what}")
 
-    # -- settings at run time -------------------------------------------------------------------
+    # -- settings at run time (``online_settings.py``) -------------------------------------
     def check(self, name: str, value: Any) -> str | None:
         """Why a run-time change is refused, or None."""
-        try:
-            self._changed(name, value)
-        except (ValueError, TypeError) as e:
-            return str(e)
-        return None
-
-    def _changed(self, name: str, value: Any) -> tuple[Any, Any]:
-        if name == "stop_distance" and value > 0.0 and not self.scanning:
-            raise ValueError(
-                "no scan is subscribed (stop_distance was 0 at configure, or the task has no "
-                "range input): cleanup, set it, configure"
-            )
-        if name == "move_target" and value == "lattice" and self.cfg.task.kind != "maze":
-            raise ValueError("lattice needs the compass actions of a maze task")
-        group, _, key = name.rpartition(".")
-        if group == "learner":
-            return self.cfg.learner.replace(**{key: value}), self.s
-        if group == "run":
-            return RunParams(**{key: value}), self.s
-        return None, self.s.replace(**{name: value})
+        return online_settings.check(self, name, value)
 
     def apply(self, name: str, value: Any) -> None:
         """Apply a change ``check`` accepted, at once."""
-        new, self.s = self._changed(name, value)
-        tr, a = self.trainer, self.agent
-        if name.startswith("learner."):
-            a.config = new
-            self.cfg = self.cfg.replace(learner=new)
-            if not a.in_trial:
-                a.epsilon = a.config.epsilon(a.trial)
-        elif name == "run.merge_every":
-            tr.merge_every = value
-            self.cfg = self.cfg.replace(merge_every=value)
-        elif name == "max_trials":
-            tr.set_budget(trial_budget(value, self.cfg.trials))
-            if self.active:
-                self.trials.activate()  # a run that was done goes on: reset first
-        elif name == "save_every":
-            tr.save_every = value
-        elif name == "reset_timeout":
-            self.trials.resets.timeout = value
-        elif name in ("stale_after", "max_future", "max_pose_std"):
-            setattr(self.gate, name, value)
-        elif name == "relocalization_jump" and self.loc is not None:
-            self.loc.jump_limit = value
-        elif name == "map_pose_travel" and self.loc is not None:
-            self.loc.travel_limit = value
-        elif name in MOTION_SETTINGS:  # the running move too: max_speed clamps at once
-            self.motion.set_limits(MoveLimits.of(self.s, self.step_m, self.period, self._lattice()))
+        online_settings.apply(self, name, value)
 
     # -- what /diagnostics shows ----------------------------------------------------------------
     def statuses(self) -> list[Status]:
@@ -461,17 +382,3 @@ class OnlineSession:
 def _yaw(pose: Any) -> float:
     """A pose's heading (rad): a bare position (headless) has none."""
     return float(pose[2]) if len(pose) > 2 else 0.0
-
-
-def snap(pose: Any, anchor: Any, step: float) -> Any:
-    """``pose`` with its position at the nearest point of the lattice of ``step`` anchored at
-    ``anchor`` (a copy; the pose itself when it lies within 1e-9 m of it, as on the ideal
-    sim, whose numbers then stay exactly the headless run's)."""
-    ax, ay = float(anchor[0]), float(anchor[1])
-    x = ax + step * round((float(pose[0]) - ax) / step)
-    y = ay + step * round((float(pose[1]) - ay) / step)
-    if abs(x - pose[0]) <= 1e-9 and abs(y - pose[1]) <= 1e-9:
-        return pose
-    out = pose.copy()
-    out[0], out[1] = x, y
-    return out

@@ -213,13 +213,24 @@ def checkpoint_status(saver: Any, log: Any) -> Status:
 
 
 def learner_status(tr: Any) -> Status:
-    """The trainer's trial, cells, epsilon, phase and recent success."""
+    """The trainer's trial, cells, epsilon, phase, budget and recent success; what it is doing
+    in words (done: the robot stands, said at WARN so it is seen)."""
     a, recent = tr.agent, tr.results[-100:]
     succ = sum(r.success for r in recent) / len(recent) if recent else 0.0
-    return Status("learner", OK, f"trial {a.trial}, {a.n_cells} cells", {
+    start = getattr(tr, "start_trial", 0)
+    budget = "no limit" if tr.budget is None else f"{tr.budget - start} trials"
+    done = tr.phase.value == "done"
+    doing = "evaluating (nothing learnt)" if getattr(a, "frozen", False) else "learning"
+    msg = (
+        f"done at trial {a.trial}: the run's budget ({budget}) is spent, the robot stands"
+        if done
+        else f"{doing}: trial {a.trial}, {a.n_cells} cells, budget {budget}"
+    )
+    return Status("learner", WARN if done else OK, msg, {
         "trial": a.trial, "cells": a.n_cells, "epsilon": f"{a.epsilon:.3f}",
-        "state": tr.phase.value, "success_last100": f"{succ:.3f}",
-        "done": tr.phase.value == "done"})  # fmt: skip
+        "state": tr.phase.value, "success_last100": f"{succ:.3f}", "done": done,
+        "run_started_at": start, "budget": "" if tr.budget is None else tr.budget,
+        "frozen": bool(getattr(a, "frozen", False))})  # fmt: skip
 
 
 class Faults:

@@ -181,6 +181,8 @@ class RunConfig:
             groups[head][rest] = v
         try:
             task = TaskParams.from_dict(groups["task"])
+            if task.map and path is not None and not Path(task.map).is_absolute():
+                task = dataclasses.replace(task, map=str(Path(path).resolve().parent / task.map))
             t = Task(task)
             ld = dict(groups["learner"])
             kind = LearnerKind(ld.pop("kind", LearnerKind.kind)).kind

@@ -35,8 +35,18 @@ class PlannerSettings:
     )  # fmt: skip
     seed: int = setting(0, "learner random seed", ge=0, le=2**31 - 1, cli="--seed")
     max_trials: int = setting(
-        0, "stop learning after this many trials (0 = run.trials; -1 = never)", ge=-1,
-        le=10**9, runtime=True,
+        0, "stop after this many trials of this run, counted from where it began (0, or a "
+        "checkpoint's trial: a policy trained elsewhere goes on learning on the robot; 0 = "
+        "run.trials; -1 = never)", ge=-1, le=10**9, runtime=True,
+    )  # fmt: skip
+    epsilon: float = setting(
+        -1.0, "exploration for this run: -1 = the learner's schedule (from the checkpoint's "
+        "trial on, its end value for a policy trained to its end); 0..1 = this epsilon, "
+        "constant (fine-tuning on the robot)", ge=-1.0, le=1.0,
+    )  # fmt: skip
+    evaluate: bool = setting(
+        False, "evaluation: greedy (epsilon 0) and nothing learnt (no TD update, no new or "
+        "merged cell): a policy you do not want changed is driven and its trials logged",
     )  # fmt: skip
     exit_when_done: bool = setting(False, "shut the node down after max_trials (scripts)")
     autostart: bool = setting(

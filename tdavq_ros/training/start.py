@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from tdavq_ros.core import load
 
@@ -33,6 +34,24 @@ def log_path_for(save_path: str | Path) -> Path:
     """The trial log beside a checkpoint: ``run.npz`` -> ``run.trials.csv``."""
     p = npz_path(save_path)
     return p.with_name(p.stem + ".trials.csv")
+
+
+def run_budget(max_trials: int, run_trials: int, start: int) -> int | None:
+    """The trainer's (absolute) budget: ``max_trials`` trials (0: the task file's
+    ``run.trials``, -1: no limit) after ``start``, the trial this run began at."""
+    n = trial_budget(max_trials, run_trials)
+    return None if n is None else start + n
+
+
+def explore(agent: Any, s: PlannerSettings) -> None:
+    """This run's exploration: ``evaluate`` (greedy, frozen), or a constant ``epsilon``, or the
+    learner's own schedule."""
+    if hasattr(agent, "frozen"):
+        agent.frozen = s.evaluate
+    eps = 0.0 if s.evaluate else s.epsilon
+    if eps >= 0.0:
+        agent.config = agent.config.replace(epsilon_schedule="constant", epsilon_start=eps)
+        agent.epsilon = eps
 
 
 def open_trainer(
@@ -71,14 +90,18 @@ def open_trainer(
         before_write=log.sync,
         saved_trial=agent.trial if keep else -1,
     )
-    return Trainer(
+    start = agent.trial - log.rows  # where this run began: 0, or a checkpoint's trial
+    explore(agent, s)
+    tr = Trainer(
         agent,
         task,
         cfg.max_steps,
-        cfg.merge_every,
-        budget=trial_budget(s.max_trials, cfg.trials),
+        0 if s.evaluate else cfg.merge_every,
+        budget=run_budget(s.max_trials, cfg.trials, start),
         log=log,
         saver=saver,
         save_every=s.save_every,
         keep_results=ONLINE_RESULTS,
     )
+    tr.start_trial = start
+    return tr

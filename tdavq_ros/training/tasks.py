@@ -61,6 +61,10 @@ class TaskParams:
     workspace_margin: float = setting(
         1.0, "units of slack around task.workspace before a pose is rejected", ge=0.0
     )
+    map: str = setting(
+        "", "maze: a map_server map (map.yaml; relative to the task file) whose extent is the "
+        "workspace when task.workspace is empty (the robot's room, as the sim's world: map)",
+    )  # fmt: skip
     #: peg: the largest plausible |Fx|, |Fy| (N) and |Mz| (N m) of a real contact; beyond them
     #: a wrench is a sensor glitch.
     max_force: float = setting(0.0, "peg: |Fx|, |Fy| above this (N) are rejected (0 = off)",
@@ -108,9 +112,15 @@ class Task:
         self._half_step_m2 = (0.5 * p.step * p.unit) ** 2
         self._insert_m = p.insert_depth * p.unit
         self._prev = (0.0, 0.0)
-        if p.workspace:
+        workspace = p.workspace
+        if not workspace and p.map and p.kind == "maze":
+            from .maps import load_map
+
+            workspace = tuple(v / p.unit for v in load_map(p.map).bounds)
+        self.workspace = workspace  # units
+        if workspace:
             m = p.workspace_margin
-            x0, y0, x1, y1 = (v * p.unit for v in p.workspace)
+            x0, y0, x1, y1 = (v * p.unit for v in workspace)
             self._box = (x0 - m * p.unit, y0 - m * p.unit, x1 + m * p.unit, y1 + m * p.unit)
         else:
             self._box = None

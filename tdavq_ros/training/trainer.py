@@ -71,6 +71,7 @@ class Trainer:
         if keep_results is not None and keep_results < 1:
             raise ValueError(f"keep_results must be >= 1 or None, got {keep_results}")
         self.keep_results = keep_results
+        self.start_trial = 0  # the trial this run began at (a checkpoint's: ``start.py``)
         self.phase = Phase.DONE if self._over() else Phase.WAITING
         self.results: list[TrialResult] = []
         self.ret = 0.0  # return of the running trial

@@ -54,8 +54,15 @@ class TrialCycle:
 
     def activate(self) -> None:
         self.active = True
-        if self.trainer.phase is Phase.RESETTING and not self.resets.active:
+        tr = self.trainer
+        if tr.phase is Phase.RESETTING and not self.resets.active:
             self.begin_reset()  # a trial aborted while inactive: reset now that we may move
+        elif tr.phase is Phase.DONE:  # never silent: a finished budget says so
+            self.hooks.warn(
+                f"nothing to do: this run's budget of {tr.budget - tr.start_trial} trials is "
+                f"done (trial {tr.agent.trial}); the robot stands. Set max_trials (trials of "
+                "this run; -1: no limit) to go on"
+            )
 
     def begin_reset(self) -> None:
         self.resets.begin()

@@ -35,6 +35,7 @@ frame for a holonomic base, forward speed and turn rate in the base's frame for 
 """
 
 from .differential import DiffMove
+from .lattice import ANCHOR_TOL, on_lattice, snap
 from .move import (
     BLOCKED,
     DIFFERENTIAL,
@@ -60,6 +61,7 @@ from .running import Decision, Motion
 from .scan import Scan
 
 __all__ = [
+    "ANCHOR_TOL",
     "BLOCKED",
     "DIFFERENTIAL",
     "HOLONOMIC",
@@ -84,7 +86,9 @@ __all__ = [
     "compose",
     "invert",
     "lattice_target",
+    "on_lattice",
     "ramped",
     "ramped_turn",
+    "snap",
     "wrap",
 ]  # fmt: skip
