@@ -824,11 +824,12 @@ def test_failing_runs_foreign_topics_and_unreadable_bags_are_said_as_such(tmp_pa
 
 
 def _robot_bag(path, kind: str, pose_topic: str, cmd_topic: str, extra_pose: str = "",
-               diagnostics: dict | None = None) -> None:  # fmt: skip
+               diagnostics: dict | None = None, others: dict | None = None) -> None:  # fmt: skip
     """A bag as ``ros2 bag record`` on a robot writes it (rosbags' writer, not the project's
     recorder): the pose as ``kind`` (pose, odometry, covariance) on ``pose_topic``, the
     commands as plain Twist on ``cmd_topic``, the planner's ~/trial rows; optionally a second
-    pose topic and the planner's /diagnostics naming its topics."""
+    pose topic, ``others`` (topic -> (kind, one message every this many poses), at (7, 7)) and
+    the planner's /diagnostics naming its topics."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -870,6 +871,10 @@ def _robot_bag(path, kind: str, pose_topic: str, cmd_topic: str, extra_pose: str
         if extra_pose:
             typ, m = pose_msg(ns + 1000, 9.0, 9.0, "pose")
             msgs.append((ns + 1000, extra_pose, typ, m))
+        for j, (topic, (as_kind, every)) in enumerate((others or {}).items()):
+            if k % every == 0:
+                typ, m = pose_msg(ns + 1500 + j, 7.0, 7.0, as_kind)
+                msgs.append((ns + 1500 + j, topic, typ, m))
         tw = g["Twist"](linear=g["Vector3"](x=0.2, y=0.0, z=0.0),
                         angular=g["Vector3"](x=0.0, y=0.0, z=0.1))  # fmt: skip
         msgs.append((ns + 2_000_000, cmd_topic, "geometry_msgs/msg/Twist", tw))
@@ -957,3 +962,21 @@ def test_the_pose_topic_is_the_given_one_else_the_planners_else_named_else_refus
     text = (analyze(tmp_path / "mute", tmp_path / "o4") / "summary.md").read_text()
     assert "the busiest of 2" in text
     assert "- cmd_vel from /c/d (geometry_msgs/msg/Twist), the only one of its types" in text
+
+
+def test_the_pose_topic_is_chosen_by_its_exact_name_never_a_suffix_and_the_busiest_is_busiest(
+    tmp_path, plot_calls
+):
+    """A TurtleBot3 bag with Nav2 running: /goal_pose (PoseStamped), /amcl_pose and
+    /initialpose (PoseWithCovarianceStamped) beside /odom (Odometry, the busiest): none of the
+    three is "pose" by a suffix (…_pose, …pose); the name "odom" picks /odom. With no name to go
+    by, of two pose topics of 200 and 40 messages the busiest is the 200."""
+    others = {"/goal_pose": ("pose", 20), "/amcl_pose": ("covariance", 5),
+              "/initialpose": ("covariance", 100)}  # fmt: skip
+    _robot_bag(tmp_path / "nav2", "odometry", "/odom", "/cmd_vel", others=others)
+    text = (analyze(tmp_path / "nav2", tmp_path / "o") / "summary.md").read_text()
+    assert "- pose from /odom (nav_msgs/msg/Odometry), by its name (odom)" in text, text
+    assert plot_calls["trajectory"][1][0][:, 0].max() < 5  # not the others' (7, 7)
+    _robot_bag(tmp_path / "busy", "pose", "/x/y", "/c/d", others={"/z": ("pose", 5)})
+    text = (analyze(tmp_path / "busy", tmp_path / "o2") / "summary.md").read_text()
+    assert "- pose from /x/y (geometry_msgs/msg/PoseStamped), the busiest of 2" in text, text

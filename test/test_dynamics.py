@@ -12,6 +12,7 @@ import pytest
 from sim_bridge.dynamics import BaseDynamics, RealisticRobot
 from sim_bridge.params import SimSettings, WorldParams
 from sim_bridge.worlds import make_world
+from tdavq_ros.training.motion import wrap
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -353,3 +354,27 @@ def test_a_reset_puts_the_base_down_at_rest_with_a_heading_of_its_own_stream(maz
     assert noisy.odo[:2] == pytest.approx(noisy.true_pose()) and noisy.base.v == (0.0, 0.0)
     with pytest.raises(ValueError, match="needs a maze world"):
         DiffRobot(object(), diff_settings(), 0)
+
+
+def test_wheel_slip_makes_the_odometry_heading_drift_as_configured(maze):
+    """Turning in place with 5 % slip: over a period the base turns (1 + e_w) times what its
+    encoders count, e_w the period's second draw (the first is the forward slip); so the
+    odometry's heading falls behind (or ahead of) the truth by e_w / (1 + e_w) of the turn,
+    and over many periods it drifts (a straight drive would show nothing of it)."""
+    from sim_bridge.diff_base import DiffRobot
+
+    maze.reset(options={"start": (1.5, 1.5)})
+    robot = DiffRobot(maze, diff_settings(slip_noise=0.05), 4)
+    robot.yaw = 0.0
+    robot.odo[:] = (*robot.true_pose(), 0.0)
+    robot.command((0.0, 0.0, 1.0), 0.0)
+    draws = np.random.default_rng(4)
+    drift = 0.0
+    for k in range(10):
+        truth0, odo0 = robot.yaw, float(robot.odo[2])
+        robot.advance(0.1 * k, 0.1)
+        _, e_w = draws.normal(0.0, 0.05, 2)
+        turned, counted = wrap(robot.yaw - truth0), wrap(robot.odo[2] - odo0)
+        assert counted > 0.05 and turned == pytest.approx(counted * (1 + e_w), rel=1e-9)
+        drift += turned - counted
+    assert abs(drift) > 1e-3 and wrap(robot.yaw - robot.odo[2]) == pytest.approx(drift, abs=1e-9)

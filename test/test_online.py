@@ -71,8 +71,9 @@ class Rig:
     the box's edges), and a log of what the session said."""
 
     def __init__(
-        self, tmp_path, reset="answer", lockstep=False, background=False, **settings
-    ) -> None:
+        self, tmp_path, reset="answer", lockstep=False, background=False, sim_time=False,
+        **settings,
+    ) -> None:  # fmt: skip
         path = tmp_path / "box.yaml"
         path.write_text(BOX)
         self.cfg = run_config.load(path)
@@ -93,6 +94,7 @@ class Rig:
             self.cfg,
             s,
             lockstep=lockstep,
+            sim_time=sim_time,
             call_reset=self.call,
             cancel_reset=self.cancelled.append,
             hooks=hooks,

@@ -300,3 +300,23 @@ def test_a_deactivated_session_keeps_the_ticks_its_loop_missed_before_it_stopped
     s.activate()
     loop = {x.name: x for x in s.statuses()}["control loop"]
     assert loop.values["missed_ticks"] == 10
+
+
+def test_a_loop_on_a_free_running_clock_that_falls_behind_is_counted_at_its_level(tmp_path):
+    """Sim time (use_sim_time, no lockstep): the session's loop counts on the ROS clock. A
+    timer that ticks every 1.25 periods of sim time (0.8 of the rate) misses a fifth of the
+    due ticks: ERROR, said in numbers, never as lock-step; every 1.05 periods: WARN (the share
+    missed is 1 - 1/every of the window's due ticks)."""
+    for every, level in ((1.25, ERROR), (1.05, WARN)):
+        r = Rig(tmp_path, sim_time=True)
+        s = r.session
+        s.activate()
+        s.statuses()  # the first window opens
+        period = s.period
+        for k in range(1, 401):
+            r.wall.t = 100.0 + k * every * period
+            s.tick(r.wall.t)
+        st = next(x for x in s.statuses() if x.name == "control loop")
+        assert st.level == level and "lock-step" not in st.message, st
+        assert float(st.values["missed_share"]) == pytest.approx(1 - 1 / every, abs=0.005)
+        assert int(st.values["missed_ticks"]) >= 0.03 * 400

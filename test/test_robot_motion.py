@@ -6,6 +6,7 @@ checks what the planner read as bumps. The runs are ``bench/bench_dynamics.py``'
 from __future__ import annotations
 
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -166,15 +167,17 @@ def test_a_free_running_sim_at_five_times_real_time_gets_commands_at_the_rate_of
     assert "commands at 10.0 Hz of sim time" in pl.output()
 
 
-def test_a_realistic_base_in_real_time_stops_within_cmd_timeout_of_a_silent_planner(tmp_path):
-    """The sim in real time with a realistic base: commands east at 0.2 m/s for a second, then
-    none. Its ground truth shows it moving, then standing still from cmd_timeout (0.5 s) after
-    the last command on (a base that kept its last velocity would go on another 0.4 m in the
-    2 s watched)."""
-    import time
-
+@pytest.mark.parametrize("mode, rtf", [("realtime", 1.0), ("freerun", 5.0), ("freerun", 0.2)])
+def test_a_realistic_base_stops_within_cmd_timeout_of_a_silent_planner(tmp_path, mode, rtf):
+    """The sim with a realistic base, in real time and free-running on /clock at 5x and 0.2x:
+    commands east at 0.2 m/s until its ground truth shows it moving (ten periods: an event,
+    not a time, so a busy machine does not cut it short), then none. It goes on while the last
+    command is fresh and stands still from cmd_timeout (0.5 s, of sim time when it runs free)
+    and two periods after it on (a base that kept its last velocity would go on 0.01 m a
+    period)."""
     from geometry_msgs.msg import TwistStamped
-    from rostest_util import probe_node, spin_for, spin_until, start
+    from rosgraph_msgs.msg import Clock
+    from rostest_util import probe_node, spin_until, start
     from std_msgs.msg import Float64MultiArray
 
     from sim_bridge.sim_node import TRUTH_FIELDS
@@ -184,34 +187,55 @@ def test_a_realistic_base_in_real_time_stops_within_cmd_timeout_of_a_silent_plan
     dom = new_domain()
     task = tmp_path / "room.yaml"
     task.write_text(ROOM)
+    rate, timeout = 20.0, 0.5
     sim = start("sim", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
-                        "dynamics:=realistic", "-p", "tau:=0.01", "-p", "rate:=20.0"], dom,
-                tmp_path / "sim.log")  # fmt: skip
+                        "dynamics:=realistic", "-p", "tau:=0.01", "-p", f"rate:={rate}", "-p",
+                        f"mode:={mode}", "-p", f"rtf:={rtf}", "-p", f"cmd_timeout:={timeout}"],
+                dom, tmp_path / "sim.log")  # fmt: skip
+    free = mode == "freerun"
     try:
         with probe_node(dom) as (node, ex):
-            truth = []
+            truth, clock = [], [0.0]
             node.create_subscription(Float64MultiArray, "/tdavq_sim/truth",
                                      lambda m: truth.extend(table_rows(m, TRUTH_FIELDS)),
                                      ros_io.LOCKSTEP_QOS)  # fmt: skip
+            node.create_subscription(Clock, "/clock",
+                                     lambda m: clock.__setitem__(0, ros_io.stamp_to_s(m.clock)),
+                                     10)  # fmt: skip
             pub = node.create_publisher(TwistStamped, "cmd_vel", ros_io.COMMAND_QOS)
             assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 20)
-            spin_for(ex, 1.5)  # the sim counts its truth listener once a second
+            # the sim counts its truth listener once a second: wait for its rows to flow
+            assert spin_until(ex, lambda: len(truth) > 5, 20)
             msg = TwistStamped()
             msg.twist.linear.x = 0.2
-            end = time.time() + 1.0
-            while time.time() < end:
+            n0 = len(truth)
+
+            def moving() -> int:
+                return sum(r[4] > 1e-4 for r in truth[n0:])
+
+            def command() -> bool:
                 msg.header.stamp = node.get_clock().now().to_msg()
                 pub.publish(msg)
-                spin_for(ex, 0.05)
-            last = time.time()
-            spin_for(ex, 2.5)
+                return moving() >= 10
+
+            # commands at about the sim's rate until ten periods of motion are seen
+            assert spin_until(ex, command, 60), "the base never moved"
+            last = clock[0] if free else time.time()  # the sim time of the last command
+            span = timeout + 2 / rate + 20 / rate  # the stop, then 20 periods of standing
+            assert spin_until(ex, lambda: truth and truth[-1][0] > last + span, 60 / rtf)
     finally:
         sim.stop()
     rows = np.array(truth)
-    moving = rows[rows[:, 4] > 1e-4]
-    assert len(moving) >= 10  # it did move while commanded
-    after = rows[rows[:, 0] > last + 0.5 + 0.15]  # cmd_timeout, a period and the lag
-    assert len(after) >= 20 and after[:, 4].max() < 1e-4, after[:, 4].max()
+    # the probe's view of the sim's time lags the sim by its own latency (about 50 ms of wall
+    # time at most here: up to 0.25 s of sim time at 5x): the last command acted a little
+    # after ``last``, so the bounds carry that lag; within them the base keeps going while its
+    # command is fresh (a timeout counted in wall time would stop it after 0.1 s of sim time
+    # at 0.2x) and stands still after (at 5x a wall-clock timeout would be 2.5 s of sim time)
+    lag = 0.05 * rtf if free else 0.05
+    still = rows[(rows[:, 0] > last + lag + 2 / rate) & (rows[:, 0] < last + timeout - 2 / rate)]
+    assert len(still) and still[:, 4].min() > 1e-3, still[:, 4].min() if len(still) else still
+    after = rows[rows[:, 0] > last + lag + timeout + 3 / rate]  # and the lag's decay
+    assert len(after) >= 15 and after[:, 4].max() < 1e-4, after[:, 4].max()
 
 
 def test_on_a_slow_free_running_clock_timeouts_and_ticks_count_in_sim_time(tmp_path):
