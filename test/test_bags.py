@@ -176,7 +176,7 @@ def test_kill_9_while_publishing_loses_at_most_a_flush_period(tmp_path):
                 pub.publish(m)
                 sent_at.append(time.monotonic())
                 time.sleep(0.002)
-            killed_at = time.monotonic()
+            killed_at, killed_wall = time.monotonic(), time.time()
             os.kill(rec.p.pid, signal.SIGKILL)
             rec.p.wait(10)
             for _ in range(20):
@@ -190,10 +190,15 @@ def test_kill_9_while_publishing_loses_at_most_a_flush_period(tmp_path):
     got = [x for x, _ in _read_rosbags(bag)[0]]
     times_full = _log_times(bag)
     assert got == [float(i) for i in range(len(got))]  # in order, none missing, none after
-    # everything published more than one flush period (plus 0.2 s of transport) before the
-    # kill is on disk
-    due = sum(t < killed_at - period - 0.2 for t in sent_at)
-    assert len(got) >= due > 300, (len(got), due, len(sent_at))
+    # what the recorder had received by its last flush is on disk: the newest message there
+    # was received (its log time) within a flush period of the kill, plus 0.3 s for a flush
+    # timer that runs late on a busy machine. Judged on the recorder's own receive times, not
+    # the sender's: a message still in transport at the kill is lost with any recorder
+    assert len(got) > 300, (len(got), len(sent_at))
+    assert max(times_full) * 1e-9 >= killed_wall - period - 0.3, (
+        killed_wall - max(times_full) * 1e-9
+    )
+    assert sum(t < killed_at - 1.0 for t in sent_at) <= len(got)  # a second late: none lost
 
     # a crash in the middle of writing a chunk: cut the killed file inside its last whole
     # chunk; the repair drops that torn record and keeps every whole chunk before it

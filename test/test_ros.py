@@ -505,8 +505,13 @@ def test_a_free_running_clock_that_stops_stops_the_robot_and_is_said(tmp_path):
                             return level == 1
                 return False
 
-            assert spin_until(ex, stopped, 10), pl.output()
-            spin_for(ex, 0.5)
+            assert spin_until(ex, stopped, 30), pl.output()
+            # the stop and the status are two messages: wait for the stop itself (an event, so
+            # a busy machine's late delivery does not read as a missing stop), then a while
+            # longer for anything after it
+            assert spin_until(ex, lambda: any(c[0] > killed and c[1:] == (0.0, 0.0)
+                                              for c in cmds), 30), pl.output()  # fmt: skip
+            spin_for(ex, 1.0)
     finally:
         pl.stop()
         sim.stop()
