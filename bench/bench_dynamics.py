@@ -108,8 +108,8 @@ ROWS = {k: (dict(a), dict(b)) for k, (a, b) in ROWS.items()}
 #: with ``--rows tb3...`` and ``--trials 80``; ratios against the first of them that runs.
 LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
 TB3_SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
-AMCL = (*LASER, "--amcl", "--odom-origin", "--slip", "0.02", "--amcl-jump", "0.3",
-        "--amcl-jump-every", "15")  # fmt: skip
+AMCL = (*LASER, "--amcl", "--amcl-start", "20", "--odom-origin", "--slip", "0.02",
+        "--amcl-jump", "0.3", "--amcl-jump-every", "15")  # fmt: skip
 TB3_AMCL = {**TB3_SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
             "max_pose_std": 0.3}  # fmt: skip
 WHEELED = {

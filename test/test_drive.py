@@ -18,6 +18,7 @@ from tdavq_ros.training.motion import (
     TIMEOUT,
     TURN_BLOCKED,
     DiffMove,
+    Lattice,
     Motion,
     Move,
     MoveLimits,
@@ -144,17 +145,22 @@ def test_a_turn_that_makes_no_progress_ends_turn_blocked_after_its_window():
 
 def test_a_slow_turn_is_not_blocked_and_a_drive_into_a_wall_is_blocked_from_its_own_start():
     """A base with a 0.3 s lag turns slowly but turns: the turn completes (over a second). It
-    then faces a wall it touches: blocked stall_time (3 move times) after the drive began, not
+    then faces a wall it touches and never gets going: blocked three halt_times (1.5 s) after
+    the drive began (HALT_LAG), or with halt_time 0 stall_time (3 move times) after it; not
     after the move began (the turn's poses, which never moved, are not the drive's window)."""
-    lim = limits()
-    m = Motion(lim, COMPASS)
-    robot = Unicycle(1.0, 1.0, math.pi / 2, tau=0.3, wall_x=1.0)
-    out, t, _ = drive(m, robot, 1)  # east: a quarter turn, then the wall
-    assert out == BLOCKED
-    d = m.move
-    assert d.t_drive - d.t0 > 1.0  # it turned, slowly
-    assert t - d.t_drive == pytest.approx(lim.stall_time, abs=T + 1e-9)
-    assert robot.x == 1.0
+    from tdavq_ros.training.motion.move import HALT_LAG
+
+    for halt, window in ((0.5, HALT_LAG * 0.5), (0.0, None)):
+        lim = limits(halt_time=halt)
+        m = Motion(lim, COMPASS)
+        robot = Unicycle(1.0, 1.0, math.pi / 2, tau=0.3, wall_x=1.0)
+        out, t, _ = drive(m, robot, 1)  # east: a quarter turn, then the wall
+        assert out == BLOCKED
+        d = m.move
+        assert d.t_drive - d.t0 > 1.0  # it turned, slowly
+        want = window if window is not None else lim.stall_time
+        assert t - d.t_drive == pytest.approx(want, abs=T + 1e-9), halt
+        assert robot.x == 1.0
 
 
 def test_the_timeout_counts_from_the_move_start_and_covers_the_turn():
@@ -261,15 +267,19 @@ def test_motion_commands_are_three_numbers_and_stop_is_zero():
 
 
 def test_a_lattice_target_is_the_lattice_point_nearest_one_step_on():
-    from tdavq_ros.training.motion import lattice_target
+    from tdavq_ros.training.motion import Lattice, lattice_target
 
-    anchor = (0.25, 0.25)  # the trial's first pose; lattice points 0.5 m apart from it
-    assert lattice_target((0.25, 0.25), (0.0, 1.0), 0.5, anchor) == (0.25, 0.75)
+    lat = Lattice.through((0.25, 0.25), 0.5)  # the trial's first pose; points 0.5 m apart
+    assert lat == (0.0, 0.0, 0.5)  # from (0, 0), half a step in: where the mazes put them
+    assert lattice_target((0.25, 0.25), (0.0, 1.0), lat) == (0.25, 0.75)
     # coasted 0.15 m past a point, and 0.1 m beside its column: the next point up the column
-    assert lattice_target((0.35, 0.9), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 1.25))
+    assert lattice_target((0.35, 0.9), (0.0, 1.0), lat) == pytest.approx((0.25, 1.25))
     # 0.3 m past a point: one step on lies nearer the second point up than the first
-    assert lattice_target((0.25, 0.55), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 1.25))
-    assert lattice_target((0.25, 0.45), (0.0, 1.0), 0.5, anchor) == pytest.approx((0.25, 0.75))
+    assert lattice_target((0.25, 0.55), (0.0, 1.0), lat) == pytest.approx((0.25, 1.25))
+    assert lattice_target((0.25, 0.45), (0.0, 1.0), lat) == pytest.approx((0.25, 0.75))
+    # points are the very floats a world computes: origin + step * (i + 1/2)
+    odd = Lattice(-10.025, 3.1, 0.5)
+    assert odd.nearest(-7.6, 4.0) == (-10.025 + 0.5 * (4 + 0.5), 3.1 + 0.5 * (1 + 0.5))
 
 
 class Holonomic:
@@ -303,7 +313,7 @@ def test_a_lattice_move_ends_at_its_target_and_a_blocked_one_backs_up_to_its_sta
     Into a wall 0.2 m up: blocked, told only once the base is back within 0.05 m of where the
     move began, its commands pointing back meanwhile; without lattice moves, at the wall."""
     lim = holo_limits()
-    anchor = (0.25, 0.25)
+    anchor = Lattice.through((0.25, 0.25), STEP)
     m, robot = Motion(lim, COMPASS), Holonomic(0.25, 0.4)
     out, t, _ = drive_with(m, robot, 0, anchor)
     assert out == REACHED and robot.y == pytest.approx(0.75, abs=0.05 + 0.5 * T)
@@ -384,7 +394,7 @@ def test_an_approach_slows_the_base_in_proportion_to_what_is_left_not_below_its_
     def overshoot(lim):
         """Where a base braking at 1 m/s^2 comes to rest after the move ends (m past 0.5)."""
         motion, v, x, t = Motion(lim, COMPASS), 0.0, 0.0, 0.0
-        cmd = motion.start(1, np.array([x, 0.0, 0.0]), t, None, (0.0, 0.0))
+        cmd = motion.start(1, np.array([x, 0.0, 0.0]), t, None, Lattice.through((0.0, 0.0), STEP))
         while True:
             v = min(cmd[0], v + 0.02) if cmd[0] > v else max(cmd[0], v - 0.02)  # 1 m/s^2
             x += v * T
@@ -568,7 +578,7 @@ def test_more_edges_of_a_move_each_against_a_hand_computed_value():
     direction is not stalled; the approach on a differential back-up; home counts both axes;
     a holonomic move reads a three-number pose's yaw; stop_distance 0 reads no scan; north
     moves' remaining and back-up commands."""
-    from tdavq_ros.training.motion import Decision, lattice_target
+    from tdavq_ros.training.motion import Decision, Lattice, lattice_target
 
     got = []
     m = Motion(limits(), COMPASS, got.append)
@@ -584,7 +594,8 @@ def test_more_edges_of_a_move_each_against_a_hand_computed_value():
     assert r.sign == -1.0 and not r.turning and r.face == pytest.approx(-math.pi / 2)
     q = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, limits(allow_reversing=True))
     assert q.sign == 1.0 and q.turning
-    assert lattice_target((1.0, 0.3), (1.0, 0.0), 0.5, (0.1, 0.3)) == pytest.approx((1.6, 0.3))
+    assert lattice_target((1.0, 0.3), (1.0, 0.0), Lattice.through((0.1, 0.3), 0.5)) == \
+        pytest.approx((1.6, 0.3))  # fmt: skip
     # the peg's diagonal: along it at 0.42 m/s is progress (0.085 m of a needed 0.05 per window)
     peg = Move(1, (math.sqrt(0.5), math.sqrt(0.5)), (0.0, 0.0), 0.0,
                MoveLimits.of(PlannerSettings(speed=0.5, stall_time=0.2), STEP, T))  # fmt: skip
@@ -737,8 +748,8 @@ def test_a_base_that_hits_a_wall_at_speed_is_blocked_in_about_halt_time_not_stal
     """Driving east at 0.5 m/s into a wall 0.3 m off: with halt_time 0.5 s the move is blocked
     within 0.5 s and three periods of the contact; with halt_time 0 only stall_time (3 s)
     after the drive began. A base that never got going (pressed against the wall from the
-    start) is left to stall_time, and one whose commands act 0.8 s late, in free space, is
-    never read as halted: it had not got going."""
+    start) is blocked after three halt_times (1.5 s), and one whose commands act 0.8 s late,
+    in free space, is never read as halted: it gets going within that allowance."""
     for halt, within in ((0.5, 0.5 + 3 * T), (0.0, None)):
         robot = Unicycle(0.0, 0.0, 0.0, wall_x=0.3)
         m = Motion(limits(stall_time=3.0, halt_time=halt), COMPASS)
@@ -759,7 +770,7 @@ def test_a_base_that_hits_a_wall_at_speed_is_blocked_in_about_halt_time_not_stal
             assert t - 1.0 >= 3.0 - 1e-9
     pressed = Unicycle(0.0, 0.0, 0.0, wall_x=0.0)
     out, t, _ = drive(Motion(limits(stall_time=2.0, halt_time=0.5), COMPASS), pressed, 1)
-    assert out == BLOCKED and t - 1.0 == pytest.approx(2.0, abs=T)
+    assert out == BLOCKED and t - 1.0 == pytest.approx(1.5, abs=T)
     late = LateUnicycle(0.8, x=0.0, y=0.0, yaw=0.0)
     out, t, _ = drive(Motion(limits(stall_time=3.0, halt_time=0.5), COMPASS), late, 1)
     assert out == REACHED and late.x >= 0.45
@@ -836,3 +847,22 @@ def test_a_move_that_ends_mid_turn_reports_its_turning_time(tmp_path):
     rows = [[d.t_start, d.t_end, d.action, 3 if d.outcome == TURN_BLOCKED else 2, d.progress,
              d.trial, d.turn_time] for d in seen]  # fmt: skip
     assert "turning in place 100 % of the move time" in _decisions(rows, tmp_path)
+
+
+def test_a_base_creeping_against_a_wall_is_blocked_not_timed_out():
+    """Pressed into a wall at a slant, a base slides along it, and its odometry counts a little
+    of the slide as progress: 0.02 m/s along the move, commanded 0.5. The stall window (3 s)
+    sees 0.06 m, more than min_progress of a step (0.05 m), and waits for the timeout (10 s);
+    the halt rule calls it blocked once the drive has gone three halt_times (1.5 s) without
+    getting going."""
+
+    class Creeper(Unicycle):
+        def step(self, cmd, dt, n=20):
+            self.x += 0.02 * dt if cmd[0] > 0 else 0.0
+
+    for halt, want in ((0.5, BLOCKED), (0.0, TIMEOUT)):
+        m = Motion(limits(stall_time=3.0, halt_time=halt), COMPASS)
+        out, t, _ = drive(m, Creeper(0.0, 0.0, 0.0), 1)
+        assert out == want, halt
+        if want == BLOCKED:
+            assert t - 1.0 == pytest.approx(1.5, abs=T)

@@ -175,7 +175,8 @@ def test_no_pose_before_the_first_fix_then_the_robot_moves_on_odometry_alone(tmp
     fix(ses, clock, 1.25, 0.75, math.pi / 2)  # the robot is at (1.25, 0.75) m, facing north
     odom(ses, clock, 0.0, 0.0)
     v = ses.tick(clock.t)
-    assert ses.trainer.phase is Phase.RUNNING and ses.anchor[:2] == pytest.approx([1.25, 0.75])
+    assert ses.trainer.phase is Phase.RUNNING
+    assert ses.lattice.nearest(1.3, 0.8) == pytest.approx((1.25, 0.75))
     moving = 0
     for k in range(1, 46):  # 0.02 m a period along its own x (north), 0.9 m in all
         odom(ses, clock, 0.02 * k, 0.0)

@@ -330,3 +330,17 @@ def test_the_papers_mazes_as_map_files_learn_exactly_as_the_built_in_worlds(tmp_
     assert a == b
     assert np.array_equal(agent_a.codewords, agent_b.codewords)
     assert np.array_equal(agent_a.q, agent_b.q)
+
+
+def test_where_a_round_robot_fits_is_judged_against_the_wall_squares_exactly(tmp_path):
+    """The wall x in [1.45, 1.55] m: a robot of radius 0.125 m fits 0.13 m from its face and
+    not 0.12 m from it, wherever in its cell the point lies (a raster of clearances at cell
+    centres would call 0.13 m off a wall from a centre 0.125 m off: a realistic base then
+    touched walls in free space)."""
+    w = map_world(tmp_path, two_rooms())
+    for y in (0.3, 0.31, 0.34):  # below the door, anywhere in a cell
+        assert w.is_free(1.45 - 0.13, y) and not w.is_free(1.45 - 0.12, y)
+        assert w.is_free(1.55 + 0.13, y) and not w.is_free(1.55 + 0.12, y)
+    assert w.is_free(1.5, 1.0)  # in the door
+    assert not w.is_free(0.1, 1.0) and w.is_free(0.13, 1.0)  # the map's edge is a wall
+    w.close()

@@ -1380,7 +1380,7 @@ def test_the_learner_sees_the_lattice_point_a_move_ended_near_not_the_pose(tmp_p
     s = r.session
     s.activate()
     r.into_trial()
-    ax, ay = (float(v) for v in s.anchor[:2])
+    ax, ay = s.lattice.nearest(*r.pos)
     seen = []
     observe = s.trainer.observe
     s.trainer.observe = lambda obs, blocked: (
@@ -1396,7 +1396,7 @@ def test_the_learner_sees_the_lattice_point_a_move_ended_near_not_the_pose(tmp_p
     on = np.array([ax + 1.0, ay - 0.5])
     from tdavq_ros.training.online import snap
 
-    assert snap(on, s.anchor, 0.5) is on
+    assert snap(on, s.lattice) is on
 
 
 def test_a_trial_that_starts_off_the_last_ones_lattice_moves_on_its_own(tmp_path):
@@ -1429,7 +1429,7 @@ def test_a_trial_that_starts_off_the_last_ones_lattice_moves_on_its_own(tmp_path
         r.step()
     first = seen[n]
     assert first[:2] == pytest.approx(homed)  # the new trial's first state: where it was put
-    assert s.anchor[:2] == pytest.approx(homed)
+    assert s.lattice.nearest(*homed) == pytest.approx(homed)
     for p in seen[n + 1 :]:  # on the new lattice: (2.1 + 0.5 i, 3.3 + 0.5 j)
         assert np.allclose(np.remainder(p[:2] - homed + 0.25, 0.5), 0.25, atol=1e-9), p
 
@@ -1514,3 +1514,30 @@ def test_epsilon_for_fine_tuning_and_evaluation_that_learns_nothing(tmp_path):
         ev.step()
     assert len(ev.trials) == 5
     assert np.array_equal(a.codewords, cw) and np.array_equal(a.q, q)
+
+
+def test_a_pose_in_flight_when_the_reset_answers_does_not_start_the_next_trial(tmp_path):
+    """The reset takes 0.3 s; the last pose before the call was stamped s. A pose stamped s +
+    0.1 s that arrives after the answer (in flight, a sensor queue behind the service) is the
+    last trial's end, not the new start: the trial starts on the first pose stamped after s +
+    0.3 s, where the reset put the robot (the free-running sim at 20x started a trial from such
+    a pose, in the goal room, and the learner never recovered)."""
+    r = Rig(tmp_path, reset="wait")
+    s = r.session
+    s.activate()
+    while not r.calls:
+        r.step()
+    f, old, s0 = r.calls[-1], r.pos.copy(), r.stamp
+    r.wall.t += 0.3  # the reset takes 0.3 s
+    f.answer(True)
+    s.trials.reset_answered(f)
+    assert s.trainer.phase is Phase.WAITING
+    s.on_input("pose", "map", old, s0 + 0.1, s0 + 0.31)
+    s.tick(s0 + 0.31)
+    assert s.trainer.phase is Phase.WAITING  # not started on the stale pose
+    new = np.array([6.25, 3.75])
+    s.on_input("pose", "map", new, s0 + 0.32, s0 + 0.32)
+    s.tick(s0 + 0.32)
+    assert s.trainer.phase is Phase.RUNNING
+    assert s.lattice.nearest(*new) == pytest.approx(tuple(new))
+    assert s.trainer.task._prev == pytest.approx(tuple(new))  # the trial's first pose

@@ -116,14 +116,15 @@ def test_with_a_laser_the_room_is_learnt_and_walls_are_not_touched(tmp_path):
 
 
 def test_with_amcl_the_first_command_needs_no_motion_and_no_trial_ends_silent(tmp_path):
-    """AMCL as nav2_amcl publishes: one latched pose 3 s after the planner started, then only
-    after 0.25 m or 0.2 rad of motion; odometry from its own origin, drifting with 2 % wheel
-    slip, and a relocalisation jump of 0.3 m every 15th pose, each way. The planner composes
-    the map pose from the two: the first command goes out within 2 s of sim time of the
-    localiser's first pose, no trial ends as silent (aborted), the jumps end moves without
+    """AMCL as nav2_amcl publishes: one latched pose once the planner has the odometry (20 s
+    of sim time, 2.5 s of wall time, after the driver's start), then only after 0.25 m or 0.2
+    rad of motion; odometry from its own origin, drifting with 2 % wheel slip, and a
+    relocalisation jump of 0.3 m every 15th pose, each way. The planner composes the map pose
+    from the two: the first command goes out within 2 s (wall) of the localiser's first pose,
+    which no motion brought; no trial ends as silent (aborted); the jumps end moves without
     learning from them, and the room is learnt in the map frame."""
-    drv = (*LASER, "--amcl", "--odom-origin", "--slip", "0.02", "--amcl-jump", "0.3",
-           "--amcl-jump-every", "15")  # fmt: skip
+    drv = (*LASER, "--amcl", "--amcl-start", "20", "--odom-origin", "--slip", "0.02",
+           "--amcl-jump", "0.3", "--amcl-jump-every", "15")  # fmt: skip
     pl = {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
           "max_pose_std": 0.3}  # fmt: skip
     r = run(tmp_path, new_domain(), trials=40, rtf=8.0, driver=drv, planner=pl, learner=FAST,
@@ -131,7 +132,7 @@ def test_with_amcl_the_first_command_needs_no_motion_and_no_trial_ends_silent(tm
     assert r.code == 0, r.log[-3000:]
     st = r.stats
     assert st["amcl_up"] is not None and st["first_move"] is not None, st
-    assert st["first_move"] - st["amcl_up"] <= 2.0, st
+    assert st["first_move_wall"] - st["amcl_up_wall"] <= 2.0, st
     assert "aborted" not in set(r.metrics["end"]), r.metrics["end"]
     assert st["jumps"] >= 4 and "relocalised by 0.3" in r.log
     learnt(r)

@@ -33,7 +33,8 @@ the Husky scaled to a TurtleBot3's footprint (0.12 m radius) in 8 x 6 cells of 0
 On SIGINT it writes what it saw to ``--stats`` (JSON): commands, those that carried a
 ``linear.y`` or an ``angular.z``, physics steps, steps in contact with a wall and contacts
 begun, sim seconds, scans, localiser poses, the sim time of the first localiser pose and of the
-first moving command, the starts. Run it as a separate process::
+first moving command (also in wall seconds since the driver started), the starts. Run it as a
+separate process::
 
     ROS_DOMAIN_ID=42 python test/wheeled_driver.py --room tb3 --rtf 4 --laser-hz 5 --amcl
 """
@@ -329,12 +330,14 @@ def main() -> None:
     stats = {"commands": 0, "with_linear_y": 0, "with_angular_z": 0, "steps": 0,
              "contact_steps": 0, "contacts": 0, "resets": 0, "sim_s": 0.0, "scans": 0,
              "amcl_poses": 0, "amcl_up": None, "first_move": None, "jumps": 0,
+             "amcl_up_wall": None, "first_move_wall": None,
              "starts": [list(husky.truth())]}  # fmt: skip
     t = [1.0]  # sim time
     cmd = {"v": 0.0, "w": 0.0, "t": -1e9}
     state = {"contact": False, "next_odom": 1.0, "next_scan": 1.0, "amcl_at": None,
              "updates": 0, "bias": (0.0, 0.0)}  # fmt: skip
     amcl_queue: deque = deque()  # (send time, message) in order
+    t0 = time.monotonic()
     clock_pub = node.create_publisher(Clock, "/clock", 10)
     odom_pub = node.create_publisher(OdometryMsg, "/odom", ros_io.SENSOR_QOS)
     scan_pub = node.create_publisher(LaserScan, "/scan", ros_io.SENSOR_QOS)
@@ -347,7 +350,7 @@ def main() -> None:
         stats["with_linear_y"] += m.linear.y != 0.0
         stats["with_angular_z"] += m.angular.z != 0.0
         if stats["first_move"] is None and (m.linear.x or m.angular.z):
-            stats["first_move"] = t[0]
+            stats["first_move"], stats["first_move_wall"] = t[0], time.monotonic() - t0
         cmd.update(v=m.linear.x, w=m.angular.z, t=t[0])
 
     def on_home(req, resp):
@@ -444,7 +447,7 @@ def main() -> None:
             amcl_pub.publish(amcl_queue.popleft()[1])
             stats["amcl_poses"] += 1
             if stats["amcl_up"] is None:
-                stats["amcl_up"] = now
+                stats["amcl_up"], stats["amcl_up_wall"] = now, time.monotonic() - t0
 
     node.create_subscription(Twist, "/cmd_vel", on_cmd, ros_io.COMMAND_QOS)
     node.create_service(Trigger, "/driver/home", on_home)
@@ -456,7 +459,6 @@ def main() -> None:
     ex = ros_io.make_executor("events")
     ex.add_node(node)
     print("driver up", flush=True)
-    t0 = time.monotonic()
     try:
         ros_io.spin(ex, stop, node.context)
     finally:

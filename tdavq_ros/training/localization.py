@@ -130,6 +130,6 @@ def _relocalized(ses: Any, now: float) -> None:
     ses.latest["pose"] = obs
     u = ses.trainer.relocate(ses._observed())
     if u >= 0:
-        anchor = ses.anchor if ses._lattice() else None
-        if mo.start(u, obs, ses.obs_t, ses.scan(), anchor) == OBSTACLE:
+        lattice = ses.lattice if ses._lattice() else None
+        if mo.start(u, obs, ses.obs_t, ses.scan(), lattice) == OBSTACLE:
             mo.held = OBSTACLE  # the learner takes it at the next tick

@@ -12,6 +12,7 @@ lock-step) and from the ``wall`` clock given at construction, so it is tested wi
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -25,6 +26,7 @@ from .motion import (
     REACHED,
     STOP,
     Cmd,
+    Lattice,
     Motion,
     MoveLimits,
     PoseHistory,
@@ -93,7 +95,7 @@ class OnlineSession:
             cfg, self.task, settings, background=background, on_error=h.error, info=h.info
         )
         self.trainer.on_trial_end.append(self._trial_ended)  # before the cycle's own hook
-        self.trials = TrialCycle(self.trainer, settings, call_reset, cancel_reset,
+        self.trials = TrialCycle(self.trainer, settings, self._calling(call_reset), cancel_reset,
                                  self._world_reset, h, wall)  # fmt: skip
         self.stats = LoopStats(lockstep, clock=wall) if sim_time else LoopStats(lockstep)
         self.step_m = self.task.params.step * self.task.params.unit  # one move, in metres
@@ -104,7 +106,12 @@ class OnlineSession:
                 f"move_target: lattice needs the compass actions of a maze task, not task kind "
                 f"{cfg.task.kind!r} (use step or auto)"
             )
-        self.anchor: Any = None  # the trial's first pose: its moves end on its lattice
+        # the lattice the trial's moves end on (``motion/lattice.py``), and the task's own: its
+        # workspace's (a map's) corner, where the worlds put their lattice
+        self.lattice: Lattice | None = None
+        ws = self.task.workspace
+        self.home = (Lattice(ws[0] * self.task.params.unit, ws[1] * self.task.params.unit,
+                             self.step_m) if ws else None)  # fmt: skip
         lim = MoveLimits.of(settings, self.step_m, self.period, self._lattice())
         self.motion = Motion(lim, self.task.directions, h.decision)
         self.active = False
@@ -113,6 +120,11 @@ class OnlineSession:
         self.silent: list[str] = []
         self.seq = 0  # complete observations seen
         self.need_seq = 0  # a trial starts on an observation newer than this one
+        # real time: and on a pose stamped after the reset ended, as far as can be told: at
+        # least as long after the last pose before the call as the reset took (a pose in
+        # flight when the reset answered is the last trial's, not the new start)
+        self.called: tuple[float, float] | None = None  # (the pose's stamp, wall) at the call
+        self.start_after = -math.inf
         self.stepped_seq = -1  # the observation the last learner step used
         self.last_tick = -1.0  # lock-step: the clock period of the last tick
         self.reset_mark = -1.0  # lock-step: the period that ended the last trial
@@ -208,6 +220,8 @@ class OnlineSession:
             return False
         for k in self.silent:  # a new driver may start its clock anywhere
             self.gate.forget(k)
+        if "pose" in self.silent:
+            self.start_after = -math.inf
         if self.trainer.phase is Phase.RUNNING:
             self.hooks.warn(
                 f"input silent for {self.s.input_timeout} s ({', '.join(self.silent)}): "
@@ -217,18 +231,21 @@ class OnlineSession:
         self.motion.stop()
         return True
 
-    def _anchor_for(self, start: Any) -> Any:
-        """The lattice a trial's moves end on (``motion/lattice.py``): the last one's while the
-        trial starts near one of its points, else one anchored at the start."""
-        a = self.anchor
-        return a if a is not None and on_lattice(start, a, self.step_m) else start
+    def _lattice_for(self, start: Any) -> Lattice:
+        """The lattice a trial's moves end on (``motion/lattice.py``): the task's while the
+        trial starts near one of its points, else the last one's, else one through the
+        start."""
+        for lat in (self.home, self.lattice):
+            if on_lattice(start, lat):
+                return lat
+        return Lattice.through(start, self.step_m)
 
     def _observed(self) -> dict[str, Any]:
         """What the learner observes: the latest inputs; with lattice moves and
         ``lattice_state``, the pose at the lattice point nearest it (``snap``)."""
         obs = {k: self.latest[k] for k in self.task.needs}
-        if self.s.lattice_state and self.anchor is not None and self._lattice():
-            obs["pose"] = snap(obs["pose"], self.anchor, self.step_m)
+        if self.s.lattice_state and self.lattice is not None and self._lattice():
+            obs["pose"] = snap(obs["pose"], self.lattice)
         return obs
 
     def _lattice(self) -> bool:
@@ -287,7 +304,8 @@ class OnlineSession:
             # the first observation of a period after the one that ended the last trial (the
             # sim's reset opens a new period), whichever of the reset's answer and it came first
             return self.last_tick > self.reset_mark
-        return self.seq > self.need_seq and not self.trainer.saver.busy
+        return (self.seq > self.need_seq and self.gate.stamp.get("pose", 0.0) > self.start_after
+                and not self.trainer.saver.busy)  # fmt: skip
 
     def _decide(self, outcome: str | None, now: float) -> Cmd:
         """The learner takes the ended move's outcome (None: a trial starts) with the latest
@@ -295,7 +313,7 @@ class OnlineSession:
         scan shows blocked ends at once (an obstacle) and the learner decides again on the same
         observation (within the trial's step limit)."""
         if outcome is None and self._lattice():  # a trial starts: the lattice of its moves
-            self.anchor = self._anchor_for(self.latest["pose"])
+            self.lattice = self._lattice_for(self.latest["pose"])
         while True:
             trial = self.agent.trial + 1
             try:
@@ -314,8 +332,8 @@ class OnlineSession:
                 self.motion.ended(outcome, now, trial)
             if u < 0:
                 return self.motion.stop()
-            anchor = self.anchor if self._lattice() else None
-            v = self.motion.start(u, pose, self.obs_t, self.scan(), anchor)
+            lattice = self.lattice if self._lattice() else None
+            v = self.motion.start(u, pose, self.obs_t, self.scan(), lattice)
             if v != OBSTACLE:
                 return v
             outcome = OBSTACLE
@@ -345,8 +363,21 @@ class OnlineSession:
     def _trial_ended(self, r: TrialResult) -> None:
         self.reset_mark = self.last_tick  # lock-step: the next trial starts after this period
 
+    def _calling(self, call: Callable[[], Any | None]) -> Callable[[], Any | None]:
+        def start() -> Any | None:
+            fut = call()
+            if fut is not None:
+                self.called = (self.gate.stamp.get("pose", -math.inf), self.wall())
+            return fut
+
+        return start
+
     def _world_reset(self) -> None:
         self.need_seq = self.seq  # real time: a trial starts on an observation newer than this
+        if self.called is not None and not self.lockstep:
+            stamp, wall = self.called
+            self.start_after = stamp + (self.wall() - wall)
+            self.called = None
 
     def fault(self, where: str, e: BaseException) -> None:
         """A callback failed: counted, logged; the caller commands zero (a move goes on at

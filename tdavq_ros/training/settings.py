@@ -93,10 +93,11 @@ class PlannerSettings:
     )  # fmt: skip
     move_target: str = setting(
         "auto", "where a move ends: step (one task step from where it began), lattice (the "
-        "point of the lattice of task steps anchored at the trial's first pose nearest to one "
-        "step on, so a base that coasts past or stops short does not drift off it; compass "
-        "tasks) or auto (lattice on a maze, step on the peg). The ideal sim moves whole steps: "
-        "the same moves either way", choices=MOVE_TARGETS, runtime=True,
+        "point of the lattice of task steps nearest to one step on, so a base that coasts past "
+        "or stops short does not drift off it: the task's lattice from its workspace's corner, "
+        "as the worlds and maps lay theirs, else the trial's first pose's; compass tasks) or "
+        "auto (lattice on a maze, step on the peg). The ideal sim moves whole steps: the same "
+        "moves either way", choices=MOVE_TARGETS, runtime=True,
     )  # fmt: skip
     lattice_state: bool = setting(
         True, "lattice moves: the learner's state after a move is the lattice point nearest "

@@ -35,7 +35,7 @@ frame for a holonomic base, forward speed and turn rate in the base's frame for 
 """
 
 from .differential import DiffMove
-from .lattice import ANCHOR_TOL, on_lattice, snap
+from .lattice import ANCHOR_TOL, Lattice, on_lattice, snap
 from .move import (
     BLOCKED,
     DIFFERENTIAL,
@@ -77,6 +77,7 @@ __all__ = [
     "Decision",
     "DiffMove",
     "Fit",
+    "Lattice",
     "Localizer",
     "Motion",
     "Move",

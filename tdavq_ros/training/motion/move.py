@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..settings import DRIVES
+from .lattice import Lattice
 
 HOLONOMIC, DIFFERENTIAL = DRIVES
 REACHED, BLOCKED, TIMEOUT = "reached", "blocked", "timeout"
@@ -26,6 +27,8 @@ MOTION_SETTINGS = ("speed", "max_speed", "accel", "reach", "min_progress", "stal
                    "stop_distance", "robot_radius", "move_target",
                    "approach_velocity_scaling_dist", "min_approach_linear_velocity",
                    "halt_time")  # fmt: skip
+#: the halt rule judges a drive that never got going after these many halt_times of it
+HALT_LAG = 3.0
 #: "stall_time: 0" and "step_timeout: 0" mean these many move times (one step at the speed;
 #: a differential turn's window: quarter turns at the turn's speed)
 AUTO_STALL_MOVES, AUTO_TIMEOUT_MOVES = 3.0, 10.0
@@ -142,15 +145,13 @@ class Fit:
 
 
 def lattice_target(
-    pose: Any, direction: tuple[float, float], step: float, anchor: Any
+    pose: Any, direction: tuple[float, float], lattice: Lattice
 ) -> tuple[float, float]:
-    """Where a move of one ``step`` along ``direction`` from ``pose`` should end on the lattice
-    of steps anchored at ``anchor`` (the trial's first pose): the lattice point nearest to
-    one step on (so a move that began past or short of a lattice point ends on one)."""
-    ax, ay = float(anchor[0]), float(anchor[1])
-    x = float(pose[0]) + step * direction[0] - ax
-    y = float(pose[1]) + step * direction[1] - ay
-    return ax + step * round(x / step), ay + step * round(y / step)
+    """Where a move of one step along ``direction`` from ``pose`` should end on ``lattice``:
+    its point nearest to one step on (so a move that began past or short of a lattice point
+    ends on one)."""
+    s = lattice.step
+    return lattice.nearest(float(pose[0]) + s * direction[0], float(pose[1]) + s * direction[1])
 
 
 class Move:
@@ -287,9 +288,12 @@ class Move:
     def _halted(self, t: float, rel: float, x: float, y: float) -> bool:
         """The halt rule (``halt_time``): a move that got going, at half its command or more,
         then went slower than ``min_progress`` of the smallest command of the last halt_time
-        over a whole window of it has run into something. It is seen in about halt_time
-        after the contact, where the stall window (for a move that never got going) takes
-        stall_time; a base still gathering speed (lag, latency) has not got going yet."""
+        over a whole window of it has run into something; so has one that never got going in
+        ``HALT_LAG`` halt times of driving (a base still gathering speed, lag or latency, has
+        that long). It is seen in about halt_time after a contact, where the stall window
+        takes stall_time: a base pressed into a wall at a slant slides along it, and its
+        odometry counts some of the slide as creeping progress that stall_time's window of
+        a whole step can take for motion."""
         lim = self.lim
         if lim.halt <= 0.0 or not self._cmds:
             return False
@@ -303,7 +307,10 @@ class Move:
         now = self._cmds[-1][1]
         if now >= lim.approach_floor and along >= 0.5 * now:
             self.under_way = True
-        if not self.under_way or t - self.t_win < lim.halt * (1.0 - _EPS):
+        driven = t - self.t_win
+        if driven < lim.halt * (1.0 - _EPS):
+            return False
+        if not (self.under_way or driven >= HALT_LAG * lim.halt * (1.0 - _EPS)):
             return False
         low = min(c for _, c in self._cmds)
         return low > 0.0 and along < lim.min_progress * low

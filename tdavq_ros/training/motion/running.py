@@ -59,12 +59,13 @@ class Motion:
         self.ends: deque[float] = deque(maxlen=100)  # end times of the last decisions
         self.last: deque[str] = deque(maxlen=100)
 
-    def start(self, u: int, pose: Any, t: float, scan: Any = None, anchor: Any = None) -> Cmd | str:
+    def start(self, u: int, pose: Any, t: float, scan: Any = None,
+              lattice: Any = None) -> Cmd | str:  # fmt: skip
         """Begin action ``u``'s move where the robot is: its first command, or OBSTACLE when a
-        scan shows its path blocked already (the move ends before it began). ``anchor``: the
-        trial's first pose, whose lattice of steps the move ends on (None: one step on)."""
+        scan shows its path blocked already (the move ends before it began). ``lattice``: the
+        ``motion.lattice.Lattice`` the move ends on (None: one step on)."""
         lim, d = self.limits, self.directions[u]
-        target = None if anchor is None else lattice_target(pose, d, lim.step, anchor)
+        target = None if lattice is None else lattice_target(pose, d, lattice)
         if lim.drive == DIFFERENTIAL:
             self.move = DiffMove(u, d, pose, t, lim, target)
         else:
