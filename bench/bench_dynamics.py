@@ -105,7 +105,7 @@ ROWS = {k: (dict(a), dict(b)) for k, (a, b) in ROWS.items()}
 #: rows against the wheeled driver (``test/wheeled_driver.py``: PyBullet's Husky with wheel
 #: physics at a TurtleBot3's footprint, free-running on /clock, its own starts, which every row
 #: of a seed shares) in its 8 x 6-cell room: (driver arguments, planner parameters). Run them
-#: with ``--rows tb3...`` and ``--trials 80``; ratios against the first of them that runs.
+#: with ``--rows tb3...`` and ``--trials 80``; ratios against the first row named.
 LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
 TB3_SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
 AMCL = (*LASER, "--amcl", "--amcl-start", "20", "--odom-origin", "--slip", "0.02",
@@ -359,11 +359,16 @@ def main() -> None:
         target = sim_row if key.startswith("sim.") else pl_row  # (each row has its own dicts)
         target[key.removeprefix("sim.")] = float(value) if _number(value) else value
     names = args.rows.split(",")
+    wheeled = all(n in WHEELED for n in names)
+    if wheeled and args.against == "ideal":  # the default: the wheeled rows have no ideal
+        args.against = names[0]
     if args.against not in names:
         names.insert(0, args.against)
     names.sort(key=lambda n: n != args.against)
-    print(f"{args.task}, {args.trials} trials, seed {args.seed}, at {args.rate} Hz; ratios "
-          f"against '{args.against}' over the same starts")  # fmt: skip
+    where = (f"the wheeled driver's 8 x 6 room at {args.rtf:g}x" if wheeled
+             else f"{args.task}, at {args.rate} Hz")  # fmt: skip
+    print(f"{where}, {args.trials} trials, seed {args.seed}; ratios against "
+          f"'{args.against}' over the same starts")  # fmt: skip
     print(HEADER)
 
     def one(name: str) -> dict:

@@ -650,20 +650,44 @@ def test_the_angular_ramp_is_at_once_without_an_acceleration_and_limited_with_on
     assert v[2] == pytest.approx(-1.8)
 
 
-def test_a_lattice_move_that_times_out_or_meets_an_obstacle_at_its_drive_start_backs_up():
-    """A slow turn that outlasts step_timeout, the base having coasted 0.1 m meanwhile: the
-    timeout at the drive's start backs it up, and the back-up's own timeout ends it; likewise
-    an obstacle seen at the drive's start."""
+def test_a_differential_move_backs_up_what_it_drove_along_its_line_and_nothing_else():
+    """A slow turn that outlasts step_timeout, the base having drifted 0.1 m meanwhile (a
+    skid-steer's turn in place does): the timeout at once, no back-up (it drove nothing, and a
+    differential base cannot pursue a point beside it); likewise an obstacle seen at the
+    drive's start after a turn that drifted 0.1 m along the line. A drive that got 0.3 m up
+    the line and then timed out backs up until it is back along the line (what it drove
+    undone), 0.08 m beside the start or not."""
     lim = MoveLimits(**{**limits(step_timeout=0.5).__dict__, "back_up": True})
     d = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.0, 0.5))
-    assert d.observe((0.1, 0.0, 0.5), 0.3) is None  # turning, coasting east
-    assert d.observe((0.1, 0.0, math.pi / 2), 0.6) is None and d.backing
-    assert d.result == TIMEOUT and d.timed_out(1.1) == TIMEOUT
+    assert d.observe((0.1, 0.1, 0.5), 0.3) is None  # turning, drifting north-east
+    assert d.observe((0.1, 0.1, 1.0), 0.6) == TIMEOUT and not d.backing
     lim = MoveLimits(**{**limits(stop_distance=0.35, robot_radius=0.15).__dict__, "back_up": True})
     o = DiffMove(0, (0.0, 1.0), (0.0, 0.0, 0.0), 0.0, lim, target=(0.0, 0.5))
-    wall = Scan(-0.1, 0.1, 0.05, 10.0, [0.5] * 3)
-    assert o.observe((0.1, 0.0, math.pi / 2), 0.3, None, wall) is None and o.backing
-    assert o.result == OBSTACLE and o.timed_out(0.3 + lim.step_timeout) == OBSTACLE
+    wall = Scan(-0.1, 0.1, 0.05, 10.0, [0.3] * 3)
+    assert o.observe((0.0, 0.1, math.pi / 2), 0.3, None, wall) == OBSTACLE and not o.backing
+    lim = MoveLimits(**{**limits(step_timeout=2.0).__dict__, "back_up": True})
+    b = DiffMove(0, (0.0, 1.0), (0.0, 0.0, math.pi / 2), 0.0, lim, target=(0.0, 0.5))
+    assert b.observe((0.0, 0.3, math.pi / 2), 1.0) is None and not b.backing
+    assert b.observe((0.0, 0.3, math.pi / 2), 2.0) is None and b.backing
+    assert b.result == TIMEOUT and b.timed_out(4.0) == TIMEOUT
+    assert b.observe((0.08, 0.06, math.pi / 2), 3.0) is None  # 0.06 m up its line
+    assert b.observe((0.08, 0.04, math.pi / 2), 3.1) == TIMEOUT  # home along it, 0.09 m away
+
+
+@pytest.mark.parametrize("drive", ["holonomic", "differential"])
+def test_a_back_up_that_takes_the_robot_farther_from_its_start_ends(drive):
+    """Backing up from 0.3 m up the line, the robot goes the other way (a pursuit gone astray,
+    a base pushed): the back-up ends with the move's outcome once it is more than what reach
+    leaves of a step (0.05 m) farther from the start than when it began, not after another
+    step_timeout of driving blind."""
+    lim = MoveLimits(**{**limits(step_timeout=2.0).__dict__, "back_up": True})
+    cls = DiffMove if drive == "differential" else Move
+    b = cls(0, (0.0, 1.0), (0.0, 0.0, math.pi / 2), 0.0, lim, target=(0.0, 0.5))
+    b.observe((0.0, 0.3, math.pi / 2), 1.0)
+    assert b.observe((0.0, 0.3, math.pi / 2), 2.0) is None and b.backing
+    assert b.observe((0.0, 0.34, math.pi / 2), 2.1) is None  # 0.04 m farther: still backing
+    assert b.observe((0.04, 0.34, math.pi / 2), 2.2) is None  # 0.0566 from where it began
+    assert b.observe((0.0, 0.36, math.pi / 2), 2.3) == TIMEOUT  # 0.06 m farther
 
 
 def test_a_wedged_turn_is_blocked_exactly_when_its_window_has_passed():

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from tdavq_ros.core import load
+from tdavq_ros.core import load, save
 from tdavq_ros.training import run_config
 from tdavq_ros.training.motion import MoveLimits
 from tdavq_ros.training.motion.scan import Scan
@@ -1473,6 +1473,27 @@ def test_a_checkpoint_goes_on_learning_for_a_budget_counted_from_its_trial(tmp_p
     (tmp_path / "on").mkdir()
     r3 = Rig(tmp_path / "on", checkpoint=str(ck))  # max_trials 0: run.trials (1000) more
     assert r3.session.trainer.budget == 6 + 1000
+
+
+def test_a_checkpoint_brings_its_own_learner_settings_and_the_log_names_those_that_differ(
+    tmp_path,
+):
+    """A checkpoint trained with chi 0.7, deployed over the box task file's chi 0.4: the
+    learner keeps 0.7 and the log says the checkpoint's settings apply, naming chi with both
+    values; one trained with the task file's settings says they are the same."""
+    ck = _trained(tmp_path)
+    a = load(ck)
+    a.config = a.config.replace(chi=0.7)
+    save(a, tmp_path / "other.npz")
+    (tmp_path / "deploy").mkdir()
+    r = Rig(tmp_path / "deploy", checkpoint=str(tmp_path / "other.npz"))
+    assert r.session.agent.config.chi == 0.7
+    said = next(m for m in r.logs if "starting from" in m)
+    assert "the checkpoint's learner settings apply" in said
+    assert "chi 0.7 (task file 0.4)" in said and "delta" not in said
+    (tmp_path / "same").mkdir()
+    same = Rig(tmp_path / "same", checkpoint=str(ck))
+    assert any("starting from" in m and "(the same)" in m for m in same.logs)
 
 
 def test_a_resumed_deployment_keeps_its_budget_from_where_it_began(tmp_path):

@@ -172,7 +172,8 @@ def test_a_realistic_base_stops_within_cmd_timeout_of_a_silent_planner(tmp_path,
     """The sim with a realistic base, in real time and free-running on /clock at 5x and 0.2x:
     commands east at 0.2 m/s until its ground truth shows it moving (ten periods: an event,
     not a time, so a busy machine does not cut it short), then none. It goes on while the last
-    command is fresh and stands still from cmd_timeout (0.5 s, of sim time when it runs free)
+    command is fresh and stands still from cmd_timeout (0.5 s plus twice the probe's lag: 1 s
+    at 5x; of sim time when it runs free)
     and two periods after it on (a base that kept its last velocity would go on 0.01 m a
     period)."""
     from geometry_msgs.msg import TwistStamped
@@ -187,12 +188,17 @@ def test_a_realistic_base_stops_within_cmd_timeout_of_a_silent_planner(tmp_path,
     dom = new_domain()
     task = tmp_path / "room.yaml"
     task.write_text(ROOM)
-    rate, timeout = 20.0, 0.5
+    free = mode == "freerun"
+    # the probe's view of the sim's time lags the sim by its own latency (about 50 ms of wall
+    # time at most here: up to 0.25 s of sim time at 5x): the last command acted a little
+    # after ``last``, so the bounds carry that lag, and cmd_timeout leaves a window of ten
+    # periods or more past it (at 5x, 0.5 s left 0.05 s: one row of the truth, or none)
+    lag = 0.05 * rtf if free else 0.05
+    rate, timeout = 20.0, 0.5 + 2 * lag
     sim = start("sim", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
                         "dynamics:=realistic", "-p", "tau:=0.01", "-p", f"rate:={rate}", "-p",
                         f"mode:={mode}", "-p", f"rtf:={rtf}", "-p", f"cmd_timeout:={timeout}"],
                 dom, tmp_path / "sim.log")  # fmt: skip
-    free = mode == "freerun"
     try:
         with probe_node(dom) as (node, ex):
             truth, clock = [], [0.0]
@@ -226,12 +232,9 @@ def test_a_realistic_base_stops_within_cmd_timeout_of_a_silent_planner(tmp_path,
     finally:
         sim.stop()
     rows = np.array(truth)
-    # the probe's view of the sim's time lags the sim by its own latency (about 50 ms of wall
-    # time at most here: up to 0.25 s of sim time at 5x): the last command acted a little
-    # after ``last``, so the bounds carry that lag; within them the base keeps going while its
-    # command is fresh (a timeout counted in wall time would stop it after 0.1 s of sim time
-    # at 0.2x) and stands still after (at 5x a wall-clock timeout would be 2.5 s of sim time)
-    lag = 0.05 * rtf if free else 0.05
+    # within the bounds the base keeps going while its command is fresh (a timeout counted in
+    # wall time would stop it after a fifth of cmd_timeout of sim time at 0.2x) and stands
+    # still after (at 5x a wall-clock timeout would be 5 s of sim time)
     still = rows[(rows[:, 0] > last + lag + 2 / rate) & (rows[:, 0] < last + timeout - 2 / rate)]
     assert len(still) and still[:, 4].min() > 1e-3, still[:, 4].min() if len(still) else still
     after = rows[rows[:, 0] > last + lag + timeout + 3 / rate]  # and the lag's decay

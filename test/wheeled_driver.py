@@ -33,7 +33,8 @@ the Husky scaled to a TurtleBot3's footprint (0.12 m radius) in 8 x 6 cells of 0
 On SIGINT it writes what it saw to ``--stats`` (JSON): commands, those that carried a
 ``linear.y`` or an ``angular.z``, physics steps, steps in contact with a wall and contacts
 begun, sim seconds, scans, localiser poses, the sim time of the first localiser pose and of the
-first moving command (also in wall seconds since the driver started), the starts. Run it as a
+first moving command (also in wall seconds since the driver started), the starts, and each
+contact (``contact_log``: sim time, true x, y, yaw, the command's v and w, steps). Run it as a
 separate process::
 
     ROS_DOMAIN_ID=42 python test/wheeled_driver.py --room tb3 --rtf 4 --laser-hz 5 --amcl
@@ -331,7 +332,7 @@ def main() -> None:
              "contact_steps": 0, "contacts": 0, "resets": 0, "sim_s": 0.0, "scans": 0,
              "amcl_poses": 0, "amcl_up": None, "first_move": None, "jumps": 0,
              "amcl_up_wall": None, "first_move_wall": None,
-             "starts": [list(husky.truth())]}  # fmt: skip
+             "starts": [list(husky.truth())], "contact_log": []}  # fmt: skip
     t = [1.0]  # sim time
     cmd = {"v": 0.0, "w": 0.0, "t": -1e9}
     state = {"contact": False, "next_odom": 1.0, "next_scan": 1.0, "amcl_at": None,
@@ -409,7 +410,12 @@ def main() -> None:
             cmd.update(v=0.0, w=0.0)
         touching = husky.step(cmd["v"], cmd["w"])
         stats["contact_steps"] += touching
-        stats["contacts"] += touching and not state["contact"]
+        if touching and not state["contact"]:
+            stats["contacts"] += 1
+            # when, where and on what command each contact began, and for how many steps
+            stats["contact_log"].append([t[0], *husky.truth(), cmd["v"], cmd["w"], 0])
+        if touching:
+            stats["contact_log"][-1][-1] += 1
         state["contact"] = touching
         stats["steps"] += 1
         t[0] += DT

@@ -54,6 +54,13 @@ def explore(agent: Any, s: PlannerSettings) -> None:
         agent.epsilon = eps
 
 
+def differing(checkpoint: Any, task: Any) -> list[str]:
+    """The learner settings in which a checkpoint's configuration differs from the task
+    file's, as ``name checkpoint (task file task)``."""
+    a, b = checkpoint.to_dict(), task.to_dict()
+    return [f"{k} {a[k]} (task file {b.get(k)})" for k in sorted(a) if a[k] != b.get(k)]
+
+
 def open_trainer(
     cfg: RunConfig,
     task: Task,
@@ -74,7 +81,12 @@ def open_trainer(
         info(f"resuming {save_path}: trial {agent.trial}, {agent.n_cells} cells")
     elif checkpoint:
         agent = load(checkpoint, expect=cfg.learner)
-        info(f"starting from {checkpoint}: trial {agent.trial}, {agent.n_cells} cells")
+        diff = differing(agent.config, cfg.learner)
+        info(
+            f"starting from {checkpoint}: trial {agent.trial}, {agent.n_cells} cells; the "
+            "checkpoint's learner settings apply, not the task file's"
+            + (f": {', '.join(diff)}" if diff else " (the same)")
+        )
     else:
         if save_path.is_file():
             info(f"resume is off: this new run overwrites {save_path} and its trial log")

@@ -14,8 +14,9 @@ time at the turn's speed) the heading moved less than ``min_progress`` of a quar
 wedged base. The drive phase follows a holonomic move's rules (reached, a stall, an obstacle,
 the timeout) with its stall window starting when it starts: a turn does not translate, so bumps
 come from the drive phase only. The timeout counts from the move's start, the turn included.
-A lattice move that ends blocked away from its start backs up to it in reverse, steering by
-pure pursuit, without turning.
+A lattice move that ends blocked having driven along its line backs up to its start in
+reverse, steering by pure pursuit, without turning; the drift of a turn in place is not undone
+(a move blocked at its drive's start has driven nothing).
 """
 
 from __future__ import annotations
@@ -62,13 +63,25 @@ class DiffMove(Move):
     def path_heading(self) -> float:
         return math.atan2(self.ly, self.lx)
 
+    def _end(self, out: str | None, t: float) -> str | None:
+        """Mid-turn (a timeout), the move has driven nothing: no back-up."""
+        return out if self.turning else super()._end(out, t)
+
+    def home(self) -> bool:
+        """Back at the start along the move's line (within what ``reach`` leaves of a step):
+        what it drove is undone; a sideways offset (a skid-steer's turn in place drifts some
+        centimetres) is left to the next move's lattice target, a differential base being
+        unable to pursue a point beside it."""
+        x, y = self.x - self.x0, self.y - self.y0
+        return x * self.lx + y * self.ly <= (1.0 - self.lim.reach) * self.lim.step
+
     def observe(self, pose: Any, t: float, wrench: Any = None, scan: Any = None) -> str | None:
         yaw = float(pose[2])
         self._turned += wrap(yaw - self.yaw)
         self.yaw = yaw
         self.x, self.y = float(pose[0]), float(pose[1])
         if self.backing:
-            return self.result if self.home() else self.timed_out(t)
+            return self.result if self.home() or self.astray() else self.timed_out(t)
         if not self.turning:
             return self._end(self._drive(pose, t, wrench, scan), t)
         lim = self.lim
@@ -86,7 +99,7 @@ class DiffMove(Move):
         self.t_drive = t
         self._windows(t, None)
         if self.obstructed(scan, starting=True):  # before the first forward command
-            return self._end(OBSTACLE, t)
+            return OBSTACLE  # it drove nothing: nothing to back up (a turn's drift stays)
         return self._end(self._drive(pose, t, wrench, scan), t)
 
     def target(self) -> Cmd:

@@ -160,7 +160,8 @@ class Move:
     (lattice moves) a move that ends blocked, timed out or at an obstacle away from its start
     first backs up to it (within what ``reach`` leaves of a step, or until another
     ``step_timeout``): on a lattice a blocked move leaves the robot where it was, as on the
-    ideal sim, not wherever the wall stopped it."""
+    ideal sim, not wherever the wall stopped it. A back-up that takes the robot farther from
+    its start than it began (a pursuit gone astray, a base pushed) ends there."""
 
     turning = False  # a differential move's turn in place is running
     backing = False  # a blocked move backs up to its start
@@ -222,7 +223,7 @@ class Move:
             self.yaw = float(pose[2])
         if self.backing:
             self.x, self.y = float(pose[0]), float(pose[1])
-            return self.result if self.home() else self.timed_out(t)
+            return self.result if self.home() or self.astray() else self.timed_out(t)
         return self._end(self._drive(pose, t, wrench, scan), t)
 
     def from_start(self) -> float:
@@ -233,12 +234,18 @@ class Move:
         """Back at the start (within what ``reach`` leaves of a step)."""
         return self.from_start() <= (1.0 - self.lim.reach) * self.lim.step
 
+    def astray(self) -> bool:
+        """Backing up, the robot is farther from the start than when it began (by more than
+        what ``reach`` leaves of a step): the back-up is not bringing it back."""
+        return self.from_start() > self.back_from + (1.0 - self.lim.reach) * self.lim.step
+
     def _end(self, out: str | None, t: float) -> str | None:
         """A drive phase's outcome, unless it must back up first (``back_up``: a blocked kind
-        of outcome away from the start)."""
+        of outcome that drove the robot along the move's line, away from its start)."""
         if out is None or out == REACHED or not self.lim.back_up or self.home():
             return out
         self.backing, self.result, self.t_back = True, out, t
+        self.back_from = self.from_start()
         return None
 
     def _drive(self, pose: Any, t: float, wrench: Any, scan: Any) -> str | None:
