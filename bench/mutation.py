@@ -93,13 +93,31 @@ AREAS: dict[str, Area] = {
             "tdavq_ros/training/motion/move.py",
             "tdavq_ros/training/motion/differential.py",
             "tdavq_ros/training/motion/scan.py",
+            "tdavq_ros/training/motion/lattice.py",
+            "tdavq_ros/training/motion/poses.py",
             "tdavq_ros/nodes/inputs.py",
         ),
         (
             "test/test_drive.py",
             "test/test_motion.py",
             "test/test_online.py",
+            "test/test_localization.py",
             "test/test_ros_inputs.py",
+        ),
+    ),
+    "rooms": Area(  # a user's own room and a localiser that speaks on motion
+        (
+            "tdavq_ros/training/maps.py",
+            "tdavq_ros/training/localization.py",
+            "tdavq_ros/training/online_settings.py",
+            "tdavq_ros/training/start.py",
+            "sim_bridge/map_world.py",
+        ),
+        (
+            "test/test_maps.py",
+            "test/test_localization.py",
+            "test/test_online.py",
+            "test/test_settings.py",
         ),
     ),
     "experiments": Area(

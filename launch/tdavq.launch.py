@@ -7,14 +7,17 @@ waits, the planner on sim time), ``use_sim_time`` (default: true unless mode is 
 with ``sim:=false`` for Gazebo), ``rate`` (control rate, Hz, used by both nodes), ``autostart``
 (false: the planner waits, unconfigured, for a lifecycle manager), ``sim`` (false: no simulator,
 for a real robot's driver), ``pose_topic`` / ``wrench_topic`` / ``cmd_vel_topic`` /
-``scan_topic`` (the driver's topic names the planner's ``pose`` / ``wrench`` / ``cmd_vel`` /
-``range`` are remapped to), ``pose_type`` (pose | odometry | pose_with_covariance), ``drive``
-(holonomic | differential: linear.x and angular.z only).
+``scan_topic`` / ``map_pose_topic`` (the driver's topic names the planner's ``pose`` /
+``wrench`` / ``cmd_vel`` / ``range`` / ``map_pose`` are remapped to), ``pose_type`` (pose |
+odometry | pose_with_covariance), ``drive`` (holonomic | differential: linear.x and angular.z
+only).
 
 A TurtleBot3 (Gazebo or the robot): ``ros2 launch tdavq_ros tdavq.launch.py task:=open_maze
 sim:=false drive:=differential pose_type:=odometry pose_topic:=/odom cmd_vel_topic:=/cmd_vel
 scan_topic:=/scan`` with ``frame_id: odom`` and ``stop_distance`` in your task file
-(docs/robot.md).
+(docs/robot.md). With AMCL add ``map_pose_topic:=/amcl_pose`` and ``map_pose: true``,
+``frame_id: map`` in the task file; on a map of your own, ``params_file:=my_office.yaml`` (a
+task file like config/office.yaml: both nodes read its map, relative to the file).
 """
 
 from launch import LaunchDescription
@@ -44,6 +47,7 @@ def generate_launch_description():
         ("wrench", LaunchConfiguration("wrench_topic")),
         ("cmd_vel", LaunchConfiguration("cmd_vel_topic")),
         ("range", LaunchConfiguration("scan_topic")),
+        ("map_pose", LaunchConfiguration("map_pose_topic")),
     ]
     return LaunchDescription(
         [
@@ -102,6 +106,11 @@ def generate_launch_description():
             ),
             DeclareLaunchArgument(
                 "scan_topic", default_value="range", description="the driver's LaserScan"
+            ),
+            DeclareLaunchArgument(
+                "map_pose_topic",
+                default_value="map_pose",
+                description="the localiser's pose (AMCL's /amcl_pose), read with map_pose: true",
             ),
             DeclareLaunchArgument(
                 "drive",

@@ -488,6 +488,40 @@ def test_renormalised_traces_keep_fig3s_values():
     np.testing.assert_allclose(a.eligibility, z, rtol=1e-9, atol=1e-300)
 
 
+@pytest.mark.parametrize("keep", [False, True])
+def test_a_relocation_learns_nothing_and_clears_or_keeps_the_traces(keep):
+    """Cell 0, a step into cell 1 (a TD update and a trace on (0, u)), then the pose jumps
+    back to cell 0 (relocate: no update, the reward gathered dropped), then a step into cell 1
+    with reward 1. By hand, with accumulating traces: the jump changes no Q; the last update's
+    delta reaches (0, u) of before the jump only when the traces are kept."""
+    cfg = LearnerConfig(**{**HAND, "trace_reset": "never"})
+    a = TDAVQ.from_arrays(cfg, np.array([[0.0], [10.0]]), Q.copy())
+    q, z = Q.copy(), np.zeros((2, 2))
+    c, u = 0, a.start_trial([0.0])
+
+    def step(r: float, x: float, c1: int) -> int:
+        nonlocal c, u
+        u1 = a.step(r, [x])
+        z[c, u] += 1.0
+        q[:] += cfg.alpha * (r + cfg.gamma * q[c1, u1] - q[c, u]) * z
+        z[:] *= cfg.gamma * cfg.lam
+        c, u = c1, u1
+        return u1
+
+    step(0.0, 10.0, 1)
+    before = a.q.copy()
+    u = a.relocate([0.0], keep_traces=keep)
+    c = 0
+    np.testing.assert_array_equal(a.q, before)  # nothing learnt from the jump
+    if not keep:
+        z[:] = 0.0
+    np.testing.assert_allclose(a.eligibility, z, rtol=1e-12, atol=1e-15)
+    assert u == int(np.argmax(q[0]))  # greedy in the cell it jumped to
+    step(1.0, 10.0, 1)
+    np.testing.assert_allclose(a.q, q, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.eligibility, z, rtol=1e-12, atol=1e-15)
+
+
 def test_greedy_first_actions_and_visit_counts_at_each_start():
     a = _two_cells()
     a._q[1] = [0.1, 0.3]  # cell 1's best is action 1

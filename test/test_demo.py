@@ -101,6 +101,23 @@ def test_demo_runs_records_and_analyses_what_it_was_asked(tmp_path):
         assert (out / "analysis" / fig).stat().st_size > 1000
 
 
+def test_the_demo_runs_on_a_map_of_ones_own_the_office_example(tmp_path):
+    """``tdavq demo --task office``: the sim's walls and the planner's workspace from the
+    example's map_server map (config/maps/office.yaml), lock-step, three trials, each in the
+    trial log and in the bag, the learnt states inside the map, the bag analysed."""
+    dom, out = new_domain(), tmp_path / "d"
+    p = _demo(["--task", "office", "--trials", "3", "--out", str(out)], dom)
+    so, se = p.communicate(timeout=180)
+    assert p.returncode == 0, so + se
+    log = read_metrics(out / "checkpoint.trials.csv")
+    np.testing.assert_array_equal(log["trial"], [1, 2, 3])
+    assert [int(r[1]) for r in _trial_rows(out / "bag")] == log["steps"].astype(int).tolist()
+    assert "map (" in (out / "sim.log").read_text()  # the sim's world is the map
+    cw = load(out / "checkpoint.npz").codewords  # states in map metres, inside its 20 x 15 m
+    assert len(cw) and (cw >= 0.0).all() and (cw[:, 0] <= 20.0).all() and (cw[:, 1] <= 15.0).all()
+    assert (out / "analysis" / "partition.png").stat().st_size > 1000
+
+
 def test_demo_refuses_an_out_folder_holding_an_earlier_run(tmp_path):
     dom, out = new_domain(), tmp_path / "d"
     (out / "bag").mkdir(parents=True)

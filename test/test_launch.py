@@ -89,7 +89,8 @@ def test_common_launch_starts_sim_and_planner_with_the_task_file(fake_launch):
     assert {"task", "params_file", "mode", "rate", "autostart", "sim"} <= args
     assert "autostart" in nodes["planner"]["parameters"][1]
     remapped = {a for a, _ in nodes["planner"]["remappings"]}
-    assert remapped == {"pose", "wrench", "cmd_vel", "range"}
+    assert remapped == {"pose", "wrench", "cmd_vel", "range", "map_pose"}  # every endpoint
+    assert {"pose_topic", "wrench_topic", "cmd_vel_topic", "scan_topic", "map_pose_topic"} <= args
     assert "condition" in nodes["sim"] and "condition" not in nodes["planner"]
 
 

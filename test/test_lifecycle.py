@@ -7,7 +7,7 @@ import math
 
 import pytest
 import rostest_util
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
@@ -199,6 +199,43 @@ def test_odometry_input_and_plain_twist_output(tmp_path):
             )
     finally:
         pl.stop()
+
+
+def test_a_localisers_latched_pose_sent_before_the_planner_started_reaches_it(tmp_path):
+    """map_pose: true. AMCL publishes its first pose once, latched (reliable, transient local),
+    and then only after the robot has moved: one sent before the planner was up must reach it,
+    or the robot stands for ever (no map pose before the first fix, and no motion to bring
+    another). The probe latches one fix, then the planner starts; on odometry alone it
+    commands motion."""
+    dom = new_domain()
+    task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=30)
+    with probe_node(dom, "amcl") as (node, ex):
+        amcl = node.create_publisher(PoseWithCovarianceStamped, "map_pose", ros_io.LATCHED_QOS)
+        fix = PoseWithCovarianceStamped()
+        fix.header.stamp = node.get_clock().now().to_msg()
+        fix.header.frame_id = "map"
+        fix.pose.pose.position.x = fix.pose.pose.position.y = 1.25
+        amcl.publish(fix)  # once, before the planner exists
+        odom = node.create_publisher(Odometry, "pose", ros_io.SENSOR_QOS)
+        got = []
+        node.create_subscription(TwistStamped, "cmd_vel", got.append, ros_io.COMMAND_QOS)
+
+        def send():
+            m = Odometry()
+            m.header.stamp = node.get_clock().now().to_msg()
+            m.header.frame_id, m.child_frame_id = "odom", "base_link"
+            odom.publish(m)
+
+        node.create_timer(0.01, send)
+        pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
+                               "pose_type:=odometry", "-p", "map_pose:=true", "-p",
+                               f"save_path:={tmp_path / 'ck.npz'}"], dom,
+                   tmp_path / "planner.log")  # fmt: skip
+        try:
+            assert spin_until(ex, lambda: any(t.twist.linear.x or t.twist.linear.y for t in got),
+                              30), pl.output()  # fmt: skip
+        finally:
+            pl.stop()
 
 
 @pytest.mark.parametrize("arg", ["learner.alpha:=7.0", "nonsense_param:=1", "reset_mode:=homing"])

@@ -228,6 +228,29 @@ def test_a_relocalisation_ends_the_move_and_nothing_is_learnt_from_the_jump(tmp_
     assert any("relocalised by 0.40 m" in m for m in logs)
 
 
+@pytest.mark.parametrize("traces, keep", [("keep", True), ("clear", False), (None, False)])
+def test_a_relocalisation_keeps_or_clears_the_traces_as_relocation_traces_says(tmp_path, traces,
+                                                                              keep):  # fmt: skip
+    """relocation_traces reaches the learner's relocate (default clear), and a change at run
+    time applies to the next jump."""
+    ses, clock, logs, decisions = session(tmp_path, **({} if traces is None else
+                                                       {"relocation_traces": traces}))  # fmt: skip
+    seen = []
+    relocate = ses.agent.relocate
+    ses.agent.relocate = lambda x, keep_traces=False: seen.append(keep_traces) or relocate(
+        x, keep_traces)  # fmt: skip
+    ses.activate()
+    odom(ses, clock, 0.0, 0.0)
+    fix(ses, clock, 1.25, 0.75, math.pi / 2)
+    odom(ses, clock, 0.0, 0.0)
+    ses.tick(clock.t)
+    fix(ses, clock, 1.70, 0.75, math.pi / 2)  # 0.45 m: relocalised
+    assert seen == [keep]
+    ses.apply("relocation_traces", "keep" if not keep else "clear")
+    fix(ses, clock, 1.25, 0.75, math.pi / 2)  # and back
+    assert seen == [keep, not keep]
+
+
 def test_a_localiser_silent_over_map_pose_travel_stops_the_robot_and_a_fix_restarts(tmp_path):
     """Time alone never stops the robot (a localiser speaks only on motion); travel does: past
     map_pose_travel (1 m) of odometry since the last fix the localiser is taken to be gone."""

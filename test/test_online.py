@@ -1434,6 +1434,25 @@ def test_a_trial_that_starts_off_the_last_ones_lattice_moves_on_its_own(tmp_path
         assert np.allclose(np.remainder(p[:2] - homed + 0.25, 0.5), 0.25, atol=1e-9), p
 
 
+def test_a_trial_that_starts_near_a_point_of_the_tasks_lattice_is_on_it_to_the_bit(tmp_path):
+    """The task's lattice: its workspace's corner (0, 0), points half a step in, as the worlds
+    and maps place them. A trial that starts 0.04 m and 0.03 m off its point (1.25, 1.25) m (a
+    noisy start, within ANCHOR_TOL) moves on that lattice, not on one through its start: its
+    first state is the point itself and its first move's target a point of the task's lattice,
+    the very floats the world computes (so a policy trained headless is read at its states)."""
+    r = Rig(tmp_path)
+    s = r.session
+    s.activate()
+    r.pos = np.array([1.29, 1.22])
+    r.pose()
+    s.tick(r.stamp)
+    assert s.trainer.phase is Phase.RUNNING
+    assert s.lattice == s.home == (0.0, 0.0, 0.5)
+    assert s.trainer.task._prev == (1.25, 1.25)  # the trial's first state
+    points = {(0.5 * (i + 0.5), 0.5 * (j + 0.5)) for i, j in ((2, 3), (3, 2), (2, 1), (1, 2))}
+    assert s.motion.move.target_xy in points
+
+
 # -- a policy trained elsewhere, deployed: its budget, its exploration, evaluation ------------
 
 

@@ -10,9 +10,11 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rostest_util import BIN, new_domain, ros_env, start
 from wheeled_driver import ROOM_TASK, STARTS, WALL
 from wheeled_run import run
@@ -75,13 +77,41 @@ def test_a_skid_steer_husky_learns_a_small_room_with_differential_commands_only(
 
 
 # -- a TurtleBot3-sized base in a room of 8 x 6 cells of 0.5 m (18 start cells, a mean shortest
-# path of 6.7 moves), at 0.3 m/s, free-running at 20x; each run learns for 40 trials, epsilon
-# 0.4 down to 0.05 over 25, and is judged on its last 10 (the benchmark's wheeled rows run the
-# issue's 80 at 4x) ----------------------------------------------------------------------------
+# path of 6.7 moves), at 0.3 m/s; each run learns for 40 trials, epsilon 0.4 down to 0.05 over
+# 25, and is judged on its last 10 (the benchmark's wheeled rows run the issue's 80). The three
+# set-ups run in one module fixture, free-running at 20x, two at a time (a driver and planner
+# pair takes about 0.9 of a core there): AMCL's (the longest: its jumps slow the first trials)
+# beside odometry's, then the laser's; each test judges its own run -----------------------
 
 FAST = {"epsilon_decay_trials": 25}
 LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
 SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
+RTF = 20.0
+#: AMCL as nav2_amcl publishes (the driver's --amcl): latched once the planner has the
+#: odometry, then on 0.25 m or 0.2 rad of motion; odometry from its own origin with 2 % slip;
+#: a relocalisation jump of 0.3 m every 40th fix, each way
+AMCL = (*LASER, "--amcl", "--amcl-start", "40", "--odom-origin", "--slip", "0.02",
+        "--amcl-jump", "0.3", "--amcl-jump-every", "40")  # fmt: skip
+SETUPS = {
+    "odom": {},
+    "laser": {"driver": LASER, "planner": {**SCAN, "stop_distance": 0.3}},
+    "amcl": {"driver": AMCL, "planner_first": 3.0,
+             "planner": {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
+                         "max_pose_std": 0.3}},
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def tb3(tmp_path_factory):
+    """The three set-ups' runs, two at a time (each on a domain of its own)."""
+    base = tmp_path_factory.mktemp("tb3")
+
+    def one(name: str):
+        return name, run(base / name, new_domain(), trials=40, rtf=RTF, learner=FAST,
+                         timeout=400, **SETUPS[name])  # fmt: skip
+
+    with ThreadPoolExecutor(2) as pool:
+        return dict(pool.map(one, ("amcl", "odom", "laser")))
 
 
 def learnt(r, n: int = 10) -> None:
@@ -92,20 +122,17 @@ def learnt(r, n: int = 10) -> None:
     assert last["success"] >= 0.9 and last["path_ratio"] <= 1.5, (last, r.steps.tolist())
 
 
-RTF = 20.0
-
-
 def longest_contact(r) -> float:
     """The longest wall contact (s of sim time)."""
     return max((c[-1] for c in r.stats["contact_log"]), default=0) * 0.02  # the driver's DT
 
 
-def test_on_odometry_alone_a_bump_costs_little_and_the_room_is_learnt(tmp_path):
+def test_on_odometry_alone_a_bump_costs_little_and_the_room_is_learnt(tb3):
     """No laser: a bump is a contact, seen by the halt rule in about halt_time (0.5 s) once a
     base that got going stops, not by stall_time's window of 5 s: no contact lasts over 1.5 s,
     the base touches a wall in under 5 % of the time (the issue measured 20 % before), and
     learns."""
-    r = run(tmp_path, new_domain(), trials=40, rtf=RTF, learner=FAST, timeout=300)
+    r = tb3["odom"]
     assert r.code == 0, r.log[-3000:]
     learnt(r)
     assert r.stats["contacts"] > 0  # it did bump (no laser), so the next two mean something
@@ -114,15 +141,14 @@ def test_on_odometry_alone_a_bump_costs_little_and_the_room_is_learnt(tmp_path):
     assert "halt_time 0.5 s" in r.log
 
 
-def test_with_a_laser_the_room_is_learnt_and_walls_are_not_touched(tmp_path):
+def test_with_a_laser_the_room_is_learnt_and_walls_are_not_touched(tb3):
     """A 360-beam laser at 5 Hz with 1 cm of noise on /scan and stop_distance 0.3 m, more than
     the 0.25 m a lattice point beside a wall has: no cell is cut off (moves into those cells
     reach them), at most one wall contact per 100 decisions, and the learner does not collapse
     into a loop between two free cells (the issue's trials 30-39 ran to the step limit). No
     contact lasts over 1.5 s (a back-up after a skid-steer's turn drifted 9 cm pursued a point
     beside the base and reversed blind into a wall for 13 s)."""
-    r = run(tmp_path, new_domain(), trials=40, rtf=RTF, driver=LASER,
-            planner={**SCAN, "stop_distance": 0.3}, learner=FAST, timeout=300)  # fmt: skip
+    r = tb3["laser"]
     assert r.code == 0, r.log[-3000:]
     learnt(r)
     assert r.contacts_per_100 <= 1.0, (r.contacts_per_100, r.stats)
@@ -130,22 +156,17 @@ def test_with_a_laser_the_room_is_learnt_and_walls_are_not_touched(tmp_path):
     assert r.stats["scans"] > 1000
 
 
-def test_with_amcl_the_first_command_needs_no_motion_and_no_trial_ends_silent(tmp_path):
+def test_with_amcl_the_first_command_needs_no_motion_and_no_trial_ends_silent(tb3):
     """AMCL as nav2_amcl publishes: one latched pose once the planner has the odometry (40 s
-    of sim time, 2 s of wall time, after the driver's start), then only after 0.25 m or 0.2
-    rad of motion; odometry from its own origin, drifting with 2 % wheel slip, and a
+    of sim time, 2 s or more of wall time, after the driver's start), then only after 0.25 m or
+    0.2 rad of motion; odometry from its own origin, drifting with 2 % wheel slip, and a
     relocalisation jump of 0.3 m every 40th pose, each way (bench_dynamics' row jumps every
     15th: half the moves end relocalised and the first trials take 3-20x the shortest path).
     The planner composes the map pose from the two: the first command goes out within 2 s
     (wall) of the localiser's first pose, which no motion brought; no trial ends as silent
     (aborted); the jumps end moves without learning from them, and the room is learnt in the
     map frame."""
-    drv = (*LASER, "--amcl", "--amcl-start", "40", "--odom-origin", "--slip", "0.02",
-           "--amcl-jump", "0.3", "--amcl-jump-every", "40")  # fmt: skip
-    pl = {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
-          "max_pose_std": 0.3}  # fmt: skip
-    r = run(tmp_path, new_domain(), trials=40, rtf=RTF, driver=drv, planner=pl, learner=FAST,
-            timeout=300, planner_first=3.0)  # fmt: skip
+    r = tb3["amcl"]
     assert r.code == 0, r.log[-3000:]
     st = r.stats
     assert st["amcl_up"] is not None and st["first_move"] is not None, st

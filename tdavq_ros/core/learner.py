@@ -269,16 +269,19 @@ class TDLearner:
             return -1
         return u_next
 
-    def relocate(self, x: np.ndarray | list[float]) -> int:
+    def relocate(self, x: np.ndarray | list[float], keep_traces: bool = False) -> int:
         """The state jumped to x without an action (a robot's localiser corrected its pose):
         the trial goes on from x, and nothing is learnt from the jump, since there is no
         transition to learn from. The traces are cleared (the chain of transitions broke
-        there) and the reward gathered inside the old cell is dropped; x's cell is entered.
-        Returns the action for x. Beyond Fig. 3: a robot's event, not part of the algorithm."""
+        there; ``keep_traces``: kept, since the robot's own path went on unbroken and only its
+        estimate jumped, so the cells before the jump still share the credit of what follows)
+        and the reward gathered inside the old cell is dropped; x's cell is entered. Returns
+        the action for x. Beyond Fig. 3: a robot's event, not part of the algorithm."""
         if not self.in_trial:
             raise RuntimeError("relocate() called outside a trial: call start_trial(x0) first")
         xs = self._scaled(x)
-        self._clear_traces()
+        if not keep_traces:
+            self._clear_traces()
         self._reset_acc()
         self.ez_until = 0
         self.c_t = self._quantize(xs, self.c_t)

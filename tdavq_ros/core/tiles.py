@@ -217,15 +217,16 @@ class TileSarsa:
         self._f, self.u_t = f2, u2
         return u2
 
-    def relocate(self, x: np.ndarray) -> int:
+    def relocate(self, x: np.ndarray, keep_traces: bool = False) -> int:
         """The state jumped to x without an action (``TDLearner.relocate``): no update, the
-        traces cleared; the action for x."""
+        traces cleared (``keep_traces``: kept); the action for x."""
         if not self.in_trial:
             raise RuntimeError("relocate() called outside a trial: call start_trial(x0) first")
-        self.z[self._act] = 0.0
-        self._act = np.zeros(0, dtype=np.int64)
-        self._act_set = set()
-        self._zs = 1.0
+        if not keep_traces:
+            self.z[self._act] = 0.0
+            self._act = np.zeros(0, dtype=np.int64)
+            self._act_set = set()
+            self._zs = 1.0
         self.ez_until = 0
         self._f = self._features(x)
         self._touched[self._f] = True

@@ -128,7 +128,7 @@ def _relocalized(ses: Any, now: float) -> None:
         mo.ended(RELOCALIZED, now, ses.agent.trial + 1)
     mo.stop()
     ses.latest["pose"] = obs
-    u = ses.trainer.relocate(ses._observed())
+    u = ses.trainer.relocate(ses._observed(), ses.s.relocation_traces == "keep")
     if u >= 0:
         lattice = ses.lattice if ses._lattice() else None
         if mo.start(u, obs, ses.obs_t, ses.scan(), lattice) == OBSTACLE:

@@ -22,6 +22,8 @@ MOVE_TARGETS = ("auto", "lattice", "step")
 #: how the base takes a velocity (training/motion/): any planar direction, or linear.x and
 #: angular.z only (turn in place, then drive)
 DRIVES = ("holonomic", "differential")
+#: what a relocalisation does to the eligibility traces (map_pose)
+RELOCATION_TRACES = ("clear", "keep")
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,13 @@ class PlannerSettings:
         0.15, "m: map_pose: a localiser pose that moves the pose now by more than this ends "
         "the running move and nothing is learnt from the jump (smaller ones correct it in "
         "place)", gt=0.0, le=1e6, runtime=True,
+    )  # fmt: skip
+    relocation_traces: str = setting(
+        "clear", "map_pose: a relocalisation clears the learner's eligibility traces (clear: "
+        "the chain of transitions is taken as broken there) or keeps them (keep: the robot's "
+        "path went on unbroken, only its estimate jumped, so the cells before the jump share "
+        "the credit of what follows)",
+        choices=RELOCATION_TRACES, runtime=True,
     )  # fmt: skip
     map_pose_travel: float = setting(
         1.0, "m: map_pose: the odometry may carry the pose this far past the localiser's last "

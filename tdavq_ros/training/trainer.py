@@ -122,13 +122,13 @@ class Trainer:
         if self.phase is Phase.RESETTING:
             self.phase = Phase.WAITING
 
-    def relocate(self, obs: Obs) -> int:
+    def relocate(self, obs: Obs, keep_traces: bool = False) -> int:
         """The robot's pose jumped without an action (a localiser relocalised it): the running
-        trial goes on from ``obs``, nothing learnt from the jump; the action to command (-1:
-        no trial is running)."""
+        trial goes on from ``obs``, nothing learnt from the jump (the traces cleared, or kept
+        with ``keep_traces``); the action to command (-1: no trial is running)."""
         if self.phase is not Phase.RUNNING:
             return -1
-        return self.agent.relocate(self.task.reset(obs))
+        return self.agent.relocate(self.task.reset(obs), keep_traces)
 
     def abort_trial(self) -> bool:
         """End the running trial without learning from the cut; True if one was running."""
