@@ -373,11 +373,33 @@ SLIPS = [
         "a relocalisation jump is told to the learner as a blocked move (a TD step on a "
         "transition the robot never made)",
         "tdavq_ros/training/localization.py",
-        "    u = ses.trainer.relocate(ses._observed())",
+        '    u = ses.trainer.relocate(ses._observed(), ses.s.relocation_traces == "keep")',
         "    u = ses.trainer.observe(ses._observed(), True)",
         (
             "test/test_localization.py::"
             "test_a_relocalisation_ends_the_move_and_nothing_is_learnt_from_the_jump",
+        ),
+    ),
+    Slip(
+        "relocation-traces-ignored",
+        "relocation_traces: keep is accepted and the traces are cleared at every jump anyway",
+        "tdavq_ros/training/localization.py",
+        '    u = ses.trainer.relocate(ses._observed(), ses.s.relocation_traces == "keep")',
+        "    u = ses.trainer.relocate(ses._observed())",
+        (
+            "test/test_localization.py::"
+            "test_a_relocalisation_keeps_or_clears_the_traces_as_relocation_traces_says",
+        ),
+    ),
+    Slip(
+        "relocate-clears-kept-traces",
+        "the learner clears its eligibility traces at a jump even when told to keep them",
+        "tdavq_ros/core/learner.py",
+        "        if not keep_traces:\n            self._clear_traces()",
+        "        self._clear_traces()",
+        (
+            "test/test_core_contracts.py::"
+            "test_a_relocation_learns_nothing_and_clears_or_keeps_the_traces",
         ),
     ),
     Slip(
@@ -521,6 +543,18 @@ SLIPS = [
         "tdavq_ros/bags/analysis.py",
         'and (c.topic == name or c.topic.endswith("/" + name.strip("/")))]',
         'and (c.topic == name or c.topic.endswith(name.strip("/")))]',
+        (
+            "test/test_bags.py::"
+            "test_the_pose_topic_is_chosen_by_its_exact_name_never_a_suffix_"
+            "and_the_busiest_is_busiest",
+        ),
+    ),
+    Slip(
+        "pose-topic-busiest-is-the-first",
+        "with no name to go by, a bag's pose is read from its first pose topic, not its busiest",
+        "tdavq_ros/bags/analysis.py",
+        'return max(typed, key=lambda c: c.msgcount), f"the busiest of {len(typed)}"',
+        'return typed[0], f"the busiest of {len(typed)}"',
         (
             "test/test_bags.py::"
             "test_the_pose_topic_is_chosen_by_its_exact_name_never_a_suffix_"

@@ -833,7 +833,8 @@ def _robot_bag(path, kind: str, pose_topic: str, cmd_topic: str, extra_pose: str
     """A bag as ``ros2 bag record`` on a robot writes it (rosbags' writer, not the project's
     recorder): the pose as ``kind`` (pose, odometry, covariance) on ``pose_topic``, the
     commands as plain Twist on ``cmd_topic``, the planner's ~/trial rows; optionally a second
-    pose topic, ``others`` (topic -> (kind, one message every this many poses), at (7, 7)) and
+    pose topic, ``others`` (topic -> (kind, one message every this many poses, each just
+    before the pose, so their connections come first), at (7, 7)) and
     the planner's /diagnostics naming its topics."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
@@ -877,9 +878,9 @@ def _robot_bag(path, kind: str, pose_topic: str, cmd_topic: str, extra_pose: str
             typ, m = pose_msg(ns + 1000, 9.0, 9.0, "pose")
             msgs.append((ns + 1000, extra_pose, typ, m))
         for j, (topic, (as_kind, every)) in enumerate((others or {}).items()):
-            if k % every == 0:
-                typ, m = pose_msg(ns + 1500 + j, 7.0, 7.0, as_kind)
-                msgs.append((ns + 1500 + j, topic, typ, m))
+            if k % every == 0:  # just before the pose: its connection comes first in the bag
+                typ, m = pose_msg(ns - 1500 + j, 7.0, 7.0, as_kind)
+                msgs.append((ns - 1500 + j, topic, typ, m))
         tw = g["Twist"](linear=g["Vector3"](x=0.2, y=0.0, z=0.0),
                         angular=g["Vector3"](x=0.0, y=0.0, z=0.1))  # fmt: skip
         msgs.append((ns + 2_000_000, cmd_topic, "geometry_msgs/msg/Twist", tw))

@@ -526,6 +526,9 @@ def test_every_run_time_setting_has_a_test_of_where_it_lands():
                          "subscribed",
         "relocalization_jump": "test_localization::test_the_localisers_limits_apply_at_run_time",
         "map_pose_travel": "test_localization::test_the_localisers_limits_apply_at_run_time",
+        "relocation_traces": "test_localization::"
+                             "test_a_relocalisation_keeps_or_clears_the_traces_as_relocation_"
+                             "traces_says",
     }  # fmt: skip
     names = {n for n in schema.runtime(PlannerSettings)}
     names |= {f"learner.{n}" for n in schema.runtime(run_config.LearnerConfig)}
