@@ -890,3 +890,24 @@ def test_a_base_creeping_against_a_wall_is_blocked_not_timed_out():
         assert out == want, halt
         if want == BLOCKED:
             assert t - 1.0 == pytest.approx(1.5, abs=T)
+
+
+def test_near_and_snap_judge_each_axis_against_its_own_coordinate():
+    """Points of Lattice(0, 0, 0.5) at (0.25 + 0.5 i, 0.25 + 0.5 j). ``near``: within
+    ANCHOR_TOL (0.25) steps, 0.125 m, on each axis, the edge included (0.875 - 0.75 = 0.125
+    exactly in binary); ``snap`` moves each axis to its point and hands back the pose itself only
+    when both already lie on it."""
+    from tdavq_ros.training.motion.lattice import snap
+
+    lat = Lattice(0.0, 0.0, 0.5)
+    assert lat.near((1.25, 0.75)) and lat.near((1.25 + 0.125, 0.75)) and lat.near((1.25, 0.875))
+    assert not lat.near((1.25 + 0.13, 0.75)) and not lat.near((1.25, 0.75 + 0.13))
+    assert not lat.near((1.25, 1.05))  # 0.2 m from (1.25, 1.25): over 0.125
+    for pose, want in (((1.30, 0.75), (1.25, 0.75)), ((1.25, 0.80), (1.25, 0.75)),
+                       ((1.30, 0.80), (1.25, 0.75))):  # fmt: skip
+        p = np.array([*pose, 0.3, 1.0])
+        out = snap(p, lat)
+        assert out is not p and tuple(out[:2]) == want and out[2] == 0.3, (pose, out)
+        assert tuple(p[:2]) == pose  # a copy: the pose itself is not changed
+    on = np.array([1.25, 0.75, 0.3, 1.0])
+    assert snap(on, lat) is on

@@ -89,6 +89,27 @@ def test_a_fix_before_any_odometry_is_applied_with_the_first_and_travel_counts_f
     assert loc.travel == pytest.approx(0.2)
 
 
+def test_travel_and_jumps_are_planar_distances_and_fixes_are_counted():
+    """Odometry from (0, 0) to (0.3, 0.4) to (0.3, 1.0): 0.5 m, then 0.6 m more (hypot by
+    hand). The first fix, (2, 3) at the start, puts the odom frame at (2, 3) in the map: the
+    pose now is (2.3, 4.0). A second fix stamped at the (0.3, 0.4) pose says (2.6, 3.8) there,
+    so the pose now becomes (2.6, 4.4): a jump of hypot(0.3, 0.4) = 0.5 m, and the travel since
+    its stamp is the last leg's 0.6 m."""
+    loc = Localizer()
+    assert (loc.fixes, loc.travel, loc.last_jump) == (0, 0.0, 0.0)
+    loc.odometry(1.0, (0.0, 0.0, 0.0))
+    assert loc.fix(1.0, (2.0, 3.0, 0.0)) == 0.0 and loc.fixes == 1
+    loc.odometry(1.1, (0.3, 0.4, 0.0))
+    assert loc.travel == pytest.approx(0.5)
+    loc.odometry(1.2, (0.3, 1.0, 0.0))
+    assert loc.travel == pytest.approx(1.1)
+    assert close(loc.map_pose(), (2.3, 4.0, 0.0))
+    assert loc.fix(1.1, (2.6, 3.8, 0.0)) == pytest.approx(0.5)
+    assert loc.last_jump == pytest.approx(0.5) and loc.fixes == 2
+    assert close(loc.map_pose(), (2.6, 4.4, 0.0))
+    assert loc.travel == pytest.approx(0.6)
+
+
 def test_a_relocalisation_is_a_jump_over_the_limit_and_a_lost_localiser_is_travel_over_its():
     loc = Localization(relocalization_jump=0.15, map_pose_travel=1.0)
     assert loc.pose() is None and not loc.lost()
