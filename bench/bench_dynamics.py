@@ -106,12 +106,12 @@ ROWS = {k: (dict(a), dict(b)) for k, (a, b) in ROWS.items()}
 #: physics at a TurtleBot3's footprint, free-running on /clock, its own starts, which every row
 #: of a seed shares) in its 8 x 6-cell room: (driver arguments, planner parameters). Run them
 #: with ``--rows tb3...`` and ``--trials 80``; ratios against the first row named.
-LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
-TB3_SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
-AMCL = (*LASER, "--amcl", "--amcl-start", "20", "--odom-origin", "--slip", "0.02",
-        "--amcl-jump", "0.3", "--amcl-jump-every", "15")  # fmt: skip
-TB3_AMCL = {**TB3_SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
-            "max_pose_std": 0.3}  # fmt: skip
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from wheeled_run import AMCL_PLANNER as TB3_AMCL  # noqa: E402 (the test folder's module)
+from wheeled_run import LASER, amcl  # noqa: E402
+from wheeled_run import SCAN as TB3_SCAN  # noqa: E402
+
+AMCL = amcl(20, 15)  # latched 20 s of sim time after the driver's start, a jump every 15th fix
 WHEELED = {
     "tb3 odom": ((), {}),
     "tb3 laser": (LASER, TB3_SCAN),
@@ -392,7 +392,6 @@ def run_wheeled(name: str, trials: int, seed: int, rtf: float) -> dict:
     says (contacts begun per 100 decisions as ``contacts100``; the share of physics steps
     in contact), and the issue's figures: the last 30 trials' success and decisions over the
     shortest lattice path."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
     from wheeled_run import run
 
     driver, planner = WHEELED[name]

@@ -242,8 +242,8 @@ SLIPS = [
         "a differential back-up is home only within 0.05 m of the start point, so a turn's "
         "sideways drift is pursued (reversing blind beside the start) until step_timeout",
         "tdavq_ros/training/motion/differential.py",
-        "return x * self.lx + y * self.ly <= (1.0 - self.lim.reach) * self.lim.step",
-        "return math.hypot(x, y) <= (1.0 - self.lim.reach) * self.lim.step",
+        "return x * self.lx + y * self.ly <= self.lim.slack",
+        "return math.hypot(x, y) <= self.lim.slack",
         (
             "test/test_drive.py::"
             "test_a_differential_move_backs_up_what_it_drove_along_its_line_and_nothing_else",

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rostest_util import BIN, new_domain, ros_env, start
-from wheeled_driver import ROOM_TASK, STARTS, WALL
-from wheeled_run import run
+from wheeled_driver import DT, ROOM_TASK, STARTS, WALL
+from wheeled_run import AMCL_PLANNER, LASER, SCAN, amcl, run
 
 from tdavq_ros.training.trial_log import read_metrics
 
@@ -84,20 +84,13 @@ def test_a_skid_steer_husky_learns_a_small_room_with_differential_commands_only(
 # beside odometry's, then the laser's; each test judges its own run -----------------------
 
 FAST = {"epsilon_decay_trials": 25}
-LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
-SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
 RTF = 20.0
-#: AMCL as nav2_amcl publishes (the driver's --amcl): latched once the planner has the
-#: odometry, then on 0.25 m or 0.2 rad of motion; odometry from its own origin with 2 % slip;
-#: a relocalisation jump of 0.3 m every 40th fix, each way
-AMCL = (*LASER, "--amcl", "--amcl-start", "40", "--odom-origin", "--slip", "0.02",
-        "--amcl-jump", "0.3", "--amcl-jump-every", "40")  # fmt: skip
 SETUPS = {
     "odom": {},
     "laser": {"driver": LASER, "planner": {**SCAN, "stop_distance": 0.3}},
-    "amcl": {"driver": AMCL, "planner_first": 3.0,
-             "planner": {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
-                         "max_pose_std": 0.3}},
+    # latched once the planner has the odometry (it starts 3 s before the driver), a jump
+    # every 40th fix
+    "amcl": {"driver": amcl(40, 40), "planner_first": 3.0, "planner": AMCL_PLANNER},
 }  # fmt: skip
 
 
@@ -124,7 +117,7 @@ def learnt(r, n: int = 10) -> None:
 
 def longest_contact(r) -> float:
     """The longest wall contact (s of sim time)."""
-    return max((c[-1] for c in r.stats["contact_log"]), default=0) * 0.02  # the driver's DT
+    return max((c[-1] for c in r.stats["contact_log"]), default=0) * DT
 
 
 def test_on_odometry_alone_a_bump_costs_little_and_the_room_is_learnt(tb3):

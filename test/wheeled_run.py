@@ -29,6 +29,22 @@ from tdavq_ros.training.trial_log import read_metrics  # noqa: E402
 BIN = Path(sys.executable).parent
 #: the remaps of a TurtleBot3 user's planner
 REMAPS = ("cmd_vel:=/cmd_vel", "pose:=/odom", "range:=/scan", "map_pose:=/amcl_pose")
+#: the sensor set-ups the tests and the benchmark's rows run (driver arguments, planner
+#: parameters): a 360-beam laser at 5 Hz with 1 cm of noise, and the planner's settings for it
+LASER = ("--laser-hz", "5", "--beams", "360", "--laser-noise", "0.01")
+SCAN = {"stop_distance": 0.25, "robot_radius": 0.125, "approach_velocity_scaling_dist": 0.2}
+#: the planner beside AMCL: the odometry on pose, the localiser on map_pose, in the map frame
+AMCL_PLANNER = {**SCAN, "map_pose": True, "frame_id": "map", "odom_frame": "odom",
+                "max_pose_std": 0.3}  # fmt: skip
+
+
+def amcl(start: float, jump_every: int) -> tuple[str, ...]:
+    """The driver's AMCL as nav2_amcl publishes (its --amcl): latched ``start`` s of sim time
+    after the driver's start, then on 0.25 m or 0.2 rad of motion; beside the laser, with
+    odometry from its own origin and 2 % wheel slip, and a relocalisation jump of 0.3 m every
+    ``jump_every``-th fix, each way."""
+    return (*LASER, "--amcl", "--amcl-start", f"{start:g}", "--odom-origin", "--slip", "0.02",
+            "--amcl-jump", "0.3", "--amcl-jump-every", str(jump_every))  # fmt: skip
 
 
 @dataclass

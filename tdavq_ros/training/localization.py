@@ -130,6 +130,5 @@ def _relocalized(ses: Any, now: float) -> None:
     ses.latest["pose"] = obs
     u = ses.trainer.relocate(ses._observed(), ses.s.relocation_traces == "keep")
     if u >= 0:
-        lattice = ses.lattice if ses._lattice() else None
-        if mo.start(u, obs, ses.obs_t, ses.scan(), lattice) == OBSTACLE:
+        if mo.start(u, obs, ses.obs_t, ses.scan(), ses.move_lattice()) == OBSTACLE:
             mo.held = OBSTACLE  # the learner takes it at the next tick

@@ -244,9 +244,14 @@ class OnlineSession:
         """What the learner observes: the latest inputs; with lattice moves and
         ``lattice_state``, the pose at the lattice point nearest it (``snap``)."""
         obs = {k: self.latest[k] for k in self.task.needs}
-        if self.s.lattice_state and self.lattice is not None and self._lattice():
-            obs["pose"] = snap(obs["pose"], self.lattice)
+        lattice = self.move_lattice()
+        if self.s.lattice_state and lattice is not None:
+            obs["pose"] = snap(obs["pose"], lattice)
         return obs
+
+    def move_lattice(self) -> Lattice | None:
+        """The lattice the running trial's moves end on (None: moves of one step)."""
+        return self.lattice if self._lattice() else None
 
     def _lattice(self) -> bool:
         mt = self.s.move_target
@@ -332,8 +337,7 @@ class OnlineSession:
                 self.motion.ended(outcome, now, trial)
             if u < 0:
                 return self.motion.stop()
-            lattice = self.lattice if self._lattice() else None
-            v = self.motion.start(u, pose, self.obs_t, self.scan(), lattice)
+            v = self.motion.start(u, pose, self.obs_t, self.scan(), self.move_lattice())
             if v != OBSTACLE:
                 return v
             outcome = OBSTACLE

@@ -73,7 +73,7 @@ class DiffMove(Move):
         centimetres) is left to the next move's lattice target, a differential base being
         unable to pursue a point beside it."""
         x, y = self.x - self.x0, self.y - self.y0
-        return x * self.lx + y * self.ly <= (1.0 - self.lim.reach) * self.lim.step
+        return x * self.lx + y * self.ly <= self.lim.slack
 
     def observe(self, pose: Any, t: float, wrench: Any = None, scan: Any = None) -> str | None:
         yaw = float(pose[2])

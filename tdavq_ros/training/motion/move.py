@@ -66,6 +66,11 @@ class MoveLimits:
     approach_floor: float = 0.05  # min_approach_linear_velocity
     halt: float = 0.0  # halt_time
 
+    @property
+    def slack(self) -> float:
+        """What ``reach`` leaves of a step (m): how near its point a move counts as there."""
+        return (1.0 - self.reach) * self.step
+
     @classmethod
     def of(cls, s: Any, step_m: float, period: float, lattice: bool = False) -> MoveLimits:
         """From ``PlannerSettings`` ``s``, a task step of ``step_m`` metres and the control
@@ -232,12 +237,12 @@ class Move:
 
     def home(self) -> bool:
         """Back at the start (within what ``reach`` leaves of a step)."""
-        return self.from_start() <= (1.0 - self.lim.reach) * self.lim.step
+        return self.from_start() <= self.lim.slack
 
     def astray(self) -> bool:
         """Backing up, the robot is farther from the start than when it began (by more than
         what ``reach`` leaves of a step): the back-up is not bringing it back."""
-        return self.from_start() > self.back_from + (1.0 - self.lim.reach) * self.lim.step
+        return self.from_start() > self.back_from + self.lim.slack
 
     def _end(self, out: str | None, t: float) -> str | None:
         """A drive phase's outcome, unless it must back up first (``back_up``: a blocked kind
