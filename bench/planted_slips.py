@@ -424,7 +424,21 @@ SLIPS = [
         "q = qos",
         (
             "test/test_lifecycle.py::"
-            "test_a_localisers_latched_pose_sent_before_the_planner_started_reaches_it",
+            "test_a_localiser_that_speaks_as_nav2_amcl_does_never_holds_the_robot",
+        ),
+    ),
+    Slip(
+        "map-pose-timed-out-like-a-sensor",
+        "the localiser is judged silent by input_timeout like a sensor: AMCL says nothing while "
+        "the robot stands, so the robot stands for want of a fix that only motion brings",
+        "tdavq_ros/training/online.py",
+        "(self.loc.loc.map_odom is None or self.loc.lost()):",
+        "(self.loc.loc.map_odom is None or self.loc.lost()\n"
+        '                                  or wall - self.heard.get("map_pose", -1e9)'
+        " > self.s.input_timeout):",
+        (
+            "test/test_lifecycle.py::"
+            "test_a_localiser_that_speaks_as_nav2_amcl_does_never_holds_the_robot",
         ),
     ),
     Slip(

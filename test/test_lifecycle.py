@@ -201,41 +201,77 @@ def test_odometry_input_and_plain_twist_output(tmp_path):
         pl.stop()
 
 
-def test_a_localisers_latched_pose_sent_before_the_planner_started_reaches_it(tmp_path):
-    """map_pose: true. AMCL publishes its first pose once, latched (reliable, transient local),
-    and then only after the robot has moved: one sent before the planner was up must reach it,
-    or the robot stands for ever (no map pose before the first fix, and no motion to bring
-    another). The probe latches one fix, then the planner starts; on odometry alone it
-    commands motion."""
+def test_a_localiser_that_speaks_as_nav2_amcl_does_never_holds_the_robot(tmp_path):
+    """map_pose: true, against a probe that is odometry and AMCL as nav2_amcl publishes: one
+    fix, latched (reliable, transient local), sent before the planner exists, then a new one
+    only after the odometry has moved 0.25 m since the last (update_min_d), each stamped with
+    the odometry pose it was taken at; the odometry integrates the planner's commands at 100 Hz
+    (a holonomic base in a 10 m box, 1.25 m from its corner in the map). A planner that missed
+    the latched fix would stand for ever (no map pose, so no motion to bring another); one
+    that waited for a fix to move would stop after 0.25 m. It goes 3 m (twelve fixes and
+    more), and since each fix agrees with the odometry composed onto the last, none is a
+    relocalisation."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     dom = new_domain()
     task = box_task(tmp_path / "box.yaml", rate=50.0, max_steps=30)
+    origin = (1.25, 1.25)  # the odom frame's origin in the map
     with probe_node(dom, "amcl") as (node, ex):
         amcl = node.create_publisher(PoseWithCovarianceStamped, "map_pose", ros_io.LATCHED_QOS)
-        fix = PoseWithCovarianceStamped()
-        fix.header.stamp = node.get_clock().now().to_msg()
-        fix.header.frame_id = "map"
-        fix.pose.pose.position.x = fix.pose.pose.position.y = 1.25
-        amcl.publish(fix)  # once, before the planner exists
         odom = node.create_publisher(Odometry, "pose", ros_io.SENSOR_QOS)
-        got = []
-        node.create_subscription(TwistStamped, "cmd_vel", got.append, ros_io.COMMAND_QOS)
+        pos, vel = [0.0, 0.0], [0.0, 0.0]
+        sent = {"fixes": 0, "at": (0.0, 0.0), "travel": 0.0}
 
-        def send():
+        def fix(stamp) -> None:
+            m = PoseWithCovarianceStamped()
+            m.header.stamp, m.header.frame_id = stamp, "map"
+            m.pose.pose.position.x, m.pose.pose.position.y = origin[0] + pos[0], origin[1] + pos[1]
+            m.pose.pose.orientation.w = 1.0
+            amcl.publish(m)
+            sent["fixes"] += 1
+            sent["at"] = (pos[0], pos[1])
+
+        def on_cmd(m) -> None:
+            vel[:] = m.twist.linear.x, m.twist.linear.y
+
+        def tick() -> None:
+            x = min(max(pos[0] + 0.01 * vel[0], -1.0), 8.5)  # the box's walls
+            y = min(max(pos[1] + 0.01 * vel[1], -1.0), 8.5)
+            sent["travel"] += math.hypot(x - pos[0], y - pos[1])
+            pos[:] = x, y
+            stamp = node.get_clock().now().to_msg()
             m = Odometry()
-            m.header.stamp = node.get_clock().now().to_msg()
+            m.header.stamp = stamp
             m.header.frame_id, m.child_frame_id = "odom", "base_link"
+            m.pose.pose.position.x, m.pose.pose.position.y = pos
+            m.pose.pose.orientation.w = 1.0
             odom.publish(m)
+            if math.hypot(pos[0] - sent["at"][0], pos[1] - sent["at"][1]) >= 0.25:
+                fix(stamp)  # AMCL's update_min_d: only once the base has moved
 
-        node.create_timer(0.01, send)
+        fix(node.get_clock().now().to_msg())  # once, latched, before the planner exists
+        node.create_subscription(TwistStamped, "cmd_vel", on_cmd, ros_io.COMMAND_QOS)
+        loc = {}
+
+        def on_diag(m) -> None:
+            for st in m.status:
+                if st.name.endswith("localization"):
+                    loc.update({kv.key: kv.value for kv in st.values})
+
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+        node.create_timer(0.01, tick)
         pl = start("planner", ["--params-file", str(task), "-p", f"task_file:={task}", "-p",
                                "pose_type:=odometry", "-p", "map_pose:=true", "-p",
+                               "reset_mode:=none", "-p", "speed:=1.0", "-p",
                                f"save_path:={tmp_path / 'ck.npz'}"], dom,
                    tmp_path / "planner.log")  # fmt: skip
         try:
-            assert spin_until(ex, lambda: any(t.twist.linear.x or t.twist.linear.y for t in got),
-                              30), pl.output()  # fmt: skip
+            assert spin_until(ex, lambda: sent["travel"] > 0.0, 20), pl.output()  # it moves
+            assert spin_until(ex, lambda: sent["travel"] >= 3.0, 60), (sent, pl.output())
+            assert spin_until(ex, lambda: int(loc.get("fixes", 0)) >= 12, 10), (loc, sent)
         finally:
             pl.stop()
+    assert sent["fixes"] >= 13 and loc["relocalizations"] == "0", (loc, sent)
 
 
 @pytest.mark.parametrize("arg", ["learner.alpha:=7.0", "nonsense_param:=1", "reset_mode:=homing"])
